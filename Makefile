@@ -5,14 +5,18 @@
 #   make bench   every benchmark in bench/, then docs/BENCHMARKS.md
 #   make model   retrain the shipped default model on the procedural corpus
 #   make fuzz    the long firmware fuzz run
+#   make lock    bring requirements.lock in line with pyproject.toml (new packages; other pins kept)
+#   make upgrade re-resolve every pin of requirements.lock to the newest the bounds allow, on purpose
 PYTHON ?= python3.11
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 BIN    := $(VENV)/bin
+# Exact versions of every package of every extra and of the dev tools; `make lock` refreshes it.
+LOCK   := requirements.lock
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: setup system-deps venv test lint type pytest firmware firmware-test demo bench model fuzz clean
+.PHONY: setup system-deps venv lock upgrade _lock-fixup test lint type pytest firmware firmware-test demo bench model fuzz clean
 
 setup: system-deps venv
 
@@ -21,11 +25,32 @@ system-deps:
 
 venv: $(VENV)/.installed
 
-$(VENV)/.installed: pyproject.toml
+$(VENV)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[all]"
+	$(PY) -m pip install --quiet -r $(LOCK)
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	@touch $@
+
+# pip-compile (not uv): only pip sees the CPU torch build on this machine's disk. The local "+cpu" label is
+# dropped so that `torch==2.13.0` also resolves where that file is not on disk, and the project's own line
+# (pulled in by the `all` extra) is dropped: `make setup` installs it editable.
+#   make lock      add what pyproject.toml now asks for, keeping every other pin as it is
+#   make upgrade   re-resolve every pin to the newest release the bounds allow (then `make test`)
+PIP_COMPILE = $(BIN)/pip-compile --quiet --all-extras --strip-extras --allow-unsafe --no-emit-index-url \
+	--no-emit-find-links -o $(LOCK) pyproject.toml
+
+lock: venv
+	$(PIP_COMPILE)
+	@$(MAKE) --no-print-directory _lock-fixup
+
+upgrade: venv
+	$(PIP_COMPILE) --upgrade
+	@$(MAKE) --no-print-directory _lock-fixup
+
+_lock-fixup:
+	sed -i -E -e 's/^(torch==[^+ ]+)\+cpu/\1/' -e '/^robodance @ /,+1d' $(LOCK)
+	$(PY) -m pip install --quiet -r $(LOCK)
+	@touch $(VENV)/.installed
 
 test: lint type pytest firmware-test
 

@@ -80,7 +80,7 @@ def _add(out: F32, start: int, sound: F32, gain: float = 1.0) -> None:
 def _tone(rate: int, freq: float, decay: float, length: float, attack: float = 0.0005) -> F32:
     t = np.arange(int(length * rate)) / rate
     env = np.exp(-t / decay) * np.minimum(1.0, t / attack if attack > 0 else 1.0)
-    return (env * np.sin(2 * np.pi * freq * t)).astype(np.float32)
+    return np.asarray(env * np.sin(2 * np.pi * freq * t), dtype=np.float32)
 
 
 def _kick(rate: int) -> F32:
@@ -89,7 +89,7 @@ def _kick(rate: int) -> F32:
     f0, f1, tau = 150.0, 50.0, 0.04
     phase = 2 * np.pi * (f1 * t + (f0 - f1) * tau * (1 - np.exp(-t / tau)))
     env = np.exp(-t / 0.12) * np.minimum(1.0, t / 0.001)
-    return (env * np.sin(phase)).astype(np.float32)
+    return np.asarray(env * np.sin(phase), dtype=np.float32)
 
 
 def _hat(rate: int, rng: np.random.Generator) -> F32:

@@ -214,8 +214,12 @@ def test_two_gloo_processes_agree_with_one(tmp_path, tiny_data):
         _ddp_worker, args=(2, _free_port(), tiny_data, str(tmp_path / "two"), str(logs)), nprocs=2, join=True
     )
     one, two = _weights(tmp_path / "one"), _weights(tmp_path / "two")
+    # Float rounding: the 2-rank all-reduce adds in another order than one process does (last bits of
+    # float32), and Adam divides by sqrt(v), so for a weight whose gradient is near zero those bits grow to
+    # ~3e-5 after 2 epochs (seen with the locked versions). A real split bug (a rank on the wrong half, no
+    # averaging of different gradients) moves weights by ~lr = 1e-3 per step, 10x past this bound.
     for k in one:
-        np.testing.assert_allclose(two[k], one[k], rtol=1e-4, atol=1e-5, err_msg=k)
+        np.testing.assert_allclose(two[k], one[k], rtol=1e-4, atol=1e-4, err_msg=k)
     h1 = load_checkpoint(tmp_path / "one")["history"]
     h2 = load_checkpoint(tmp_path / "two")["history"]
     np.testing.assert_allclose([h["loss"] for h in h2], [h["loss"] for h in h1], rtol=1e-4)
