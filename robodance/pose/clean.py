@@ -22,6 +22,7 @@ import numpy.typing as npt
 
 from robodance.errors import FormatError, UsageError
 from robodance.pose.sequence import PoseSequence
+from robodance.pose.signal import interpolate_short_gaps, one_euro, short_gaps
 from robodance.pose.skeleton import L_HIP, L_SHOULDER, NECK, R_HIP, R_SHOULDER
 
 __all__ = [
@@ -153,22 +154,17 @@ def fill_gaps(
     t = np.arange(poses.num_frames)
     filled = 0
     for k in range(present.shape[1]):
+        frames = np.flatnonzero(short_gaps(present[:, k], max_gap))
+        if frames.size == 0:
+            continue
         p = np.flatnonzero(present[:, k])
-        if p.size < 2:
-            continue
-        gaps = np.diff(p) - 1
-        sel = (gaps >= 1) & (gaps <= max_gap)
-        if not sel.any():
-            continue
-        frames = np.concatenate([np.arange(p[i] + 1, p[i + 1]) for i in np.flatnonzero(sel)])
         left = np.searchsorted(p, frames) - 1
         conf[frames, k] = np.minimum(conf[p[left], k], conf[p[left + 1], k])
         for arr in (xy, xyz):
             if arr is None:
                 continue
             if method == "linear" or p.size < 3:
-                for d in range(arr.shape[-1]):
-                    arr[frames, k, d] = np.interp(frames, p, arr[p, k, d])
+                arr[:, k], _ = interpolate_short_gaps(arr[:, k], present[:, k], max_gap)
             else:
                 from scipy.interpolate import CubicSpline
 
@@ -247,34 +243,10 @@ def smooth_one_euro(
         scale, _ = body_scale(poses)
     except FormatError:
         scale = 1.0
-    rate = poses.fps
-    te = 1.0 / rate
-
-    def alpha(cutoff: F64 | float) -> F64:
-        tau = 1.0 / (2.0 * np.pi * np.asarray(cutoff, dtype=np.float64))
-        return np.asarray(1.0 / (1.0 + tau / te))
-
-    a_d = alpha(d_cutoff)
 
     def run(values: F64, unit: float) -> F64:
-        out = values.copy()
-        x_hat = values[0].copy()
-        dx_hat = np.zeros(values.shape[1:])
-        alive = present[0].copy()
-        for i in range(1, values.shape[0]):
-            x = values[i]
-            here = present[i]
-            cont = here & alive
-            dx = (x - x_hat) * rate
-            dx_new = dx_hat + a_d * (dx - dx_hat)
-            speed = np.linalg.norm(dx_new, axis=-1) / unit  # torso lengths per second
-            a = alpha(min_cutoff + beta * speed)[..., None]
-            x_new = x_hat + a * (x - x_hat)
-            x_hat = np.where(cont[..., None], x_new, np.where(here[..., None], x, x_hat))
-            dx_hat = np.where(cont[..., None], dx_new, np.where(here[..., None], 0.0, dx_hat))
-            out[i] = np.where(here[..., None], x_hat, values[i])
-            alive = here.copy()
-        return out
+        return one_euro(values, poses.fps, min_cutoff=min_cutoff, beta=beta, d_cutoff=d_cutoff,
+                        points=True, speed_unit=unit, present=present)  # fmt: skip
 
     if poses.num_frames < 2:
         return poses

@@ -1,10 +1,9 @@
 """Signal conditioning for retargeting: gap filling, the One-Euro filter, servo motion limits.
 
 * :func:`fill_gaps`: short gaps are interpolated, long ones hold the last good value.
-* :func:`one_euro` / :func:`one_euro_zero_phase`: Casiez, Roussel & Vogel, "1€ Filter: A Simple
-  Speed-based Low-pass Filter for Noisy Input in Interactive Systems", CHI 2012. A first-order
-  low-pass whose cutoff rises with the signal's speed: little jitter at rest, little lag in fast
-  moves. Offline we run it forward and then backward, which cancels most of its lag.
+* :func:`one_euro` / :func:`one_euro_zero_phase`: the One-Euro filter of
+  :mod:`robodance.pose.signal` (the one home of it and of gap interpolation), per channel.
+  Offline we run it forward and then backward, which cancels most of its lag.
 * :func:`limit_motion`: joint trajectories that respect a speed and an acceleration limit at the
   frame rate, so that a finite-difference check of the output passes; :func:`motion_bounds` is
   its tracker for one frame (:mod:`robodance.retarget.motion` runs it with torque and clearance
@@ -15,10 +14,10 @@ All functions are pure numpy and work on ``(T, D)`` float64 arrays, one column p
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import numpy.typing as npt
+
+from robodance.pose.signal import interpolate_short_gaps, last_good, one_euro
 
 __all__ = ["fill_gaps", "limit_motion", "motion_bounds", "one_euro", "one_euro_zero_phase", "stop_speed"]
 
@@ -43,57 +42,16 @@ def fill_gaps(values: F64, valid: Bool, max_gap: int) -> tuple[F64, Bool]:
     t_count, d_count = x.shape
     ok = np.broadcast_to(np.asarray(valid, dtype=bool).reshape(t_count, -1), (t_count, d_count))
     usable = np.zeros((t_count, d_count), dtype=bool)
-    frames = np.arange(t_count)
     for d in range(d_count):
         good = np.flatnonzero(ok[:, d])
         if good.size == 0:
             continue
         usable[:, d] = True
-        interp = np.interp(frames, good, x[good, d])
-        # Index of the last good sample at or before each frame (-1 before the first).
-        last = np.maximum.accumulate(np.where(ok[:, d], frames, -1))
-        nxt = np.minimum.accumulate(np.where(ok[:, d], frames, t_count)[::-1])[::-1]
-        gap = nxt - last - 1  # length of the gap a frame lies in (0 for good frames)
+        interp, short = interpolate_short_gaps(x[:, d : d + 1], ok[:, d], max_gap)
+        last = last_good(ok[:, d])
         held = np.where(last >= 0, x[np.maximum(last, 0), d], x[good[0], d])
-        short = (last >= 0) & (nxt < t_count) & (gap <= max_gap)
-        x[:, d] = np.where(ok[:, d], x[:, d], np.where(short, interp, held))
+        x[:, d] = np.where(ok[:, d], x[:, d], np.where(short, interp[:, 0], held))
     return x, usable
-
-
-def _alpha(cutoff: F64 | float, dt: float) -> F64:
-    tau = 1.0 / (2.0 * math.pi * np.asarray(cutoff, dtype=np.float64))
-    return np.asarray(1.0 / (1.0 + tau / dt), dtype=np.float64)
-
-
-def one_euro(x: F64, fps: float, *, min_cutoff: float, beta: float, d_cutoff: float = 1.0) -> F64:
-    """The One-Euro filter along axis 0, causal.
-
-    Args:
-        x: (T, D) samples at ``fps`` Hz, in the units ``beta`` was tuned for.
-        fps: Sample rate in Hz.
-        min_cutoff: Cutoff at rest in Hz (lower: less jitter, more lag when slow).
-        beta: Cutoff increase per unit of speed (Hz per unit/s; higher: less lag when fast).
-        d_cutoff: Cutoff of the speed estimate in Hz.
-
-    Returns:
-        (T, D) filtered samples.
-    """
-    x = np.asarray(x, dtype=np.float64)
-    if x.shape[0] == 0:
-        return x.copy()
-    dt = 1.0 / fps
-    a_d = _alpha(d_cutoff, dt)
-    out = np.empty_like(x)
-    prev = x[0].copy()
-    dprev = np.zeros_like(prev)
-    out[0] = prev
-    for t in range(1, x.shape[0]):
-        dx = (x[t] - prev) / dt
-        dprev = a_d * dx + (1.0 - a_d) * dprev
-        a = _alpha(min_cutoff + beta * np.abs(dprev), dt)
-        prev = a * x[t] + (1.0 - a) * prev
-        out[t] = prev
-    return out
 
 
 def one_euro_zero_phase(x: F64, fps: float, *, min_cutoff: float, beta: float, d_cutoff: float = 1.0) -> F64:
