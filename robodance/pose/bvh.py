@@ -50,6 +50,7 @@ import numpy.typing as npt
 from robodance.errors import FormatError, UsageError
 from robodance.io import PathLike, check_input_file
 from robodance.pose.camera import VIEWS, Camera, project
+from robodance.pose.rotation import axis_rotation
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import KEYPOINT_NAMES, L_HIP, L_SHOULDER, NUM_KEYPOINTS, R_HIP, R_SHOULDER
 
@@ -399,20 +400,6 @@ def read_bvh(path: PathLike) -> Bvh:
 # -- kinematics ---------------------------------------------------------------------------------
 
 
-def _axis_rotations(axis: int, degrees: F64) -> F64:
-    """(..., 3, 3) rotation matrices about a coordinate axis by ``degrees`` (right-handed)."""
-    a = np.radians(degrees)
-    c, s = np.cos(a), np.sin(a)
-    r = np.zeros((*a.shape, 3, 3))
-    i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic, so that every axis gets the right sign
-    r[..., axis, axis] = 1.0
-    r[..., i, i] = c
-    r[..., j, j] = c
-    r[..., i, j] = -s
-    r[..., j, i] = s
-    return r
-
-
 def _local_rotations(bvh: Bvh) -> dict[int, F64]:
     """(F, 3, 3) local rotation per joint with rotation channels, batched by channel order."""
     groups: dict[tuple[str, ...], list[int]] = {}
@@ -425,7 +412,7 @@ def _local_rotations(bvh: Bvh) -> dict[int, F64]:
         r: F64 | None = None
         for ch in order:
             cols = [bvh.joints[k].first_channel + bvh.joints[k].channels.index(ch) for k in members]
-            m = _axis_rotations(_AXES[ch[0].lower()], bvh.motion[:, cols])  # (F, G, 3, 3)
+            m = axis_rotation(_AXES[ch[0].lower()], np.radians(bvh.motion[:, cols]))  # (F, G, 3, 3)
             r = m if r is None else r @ m
         assert r is not None
         for g, k in enumerate(members):

@@ -38,6 +38,8 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance.pose.rotation import axis_rotation
+
 __all__ = ["CHANNELS", "Dancer", "forward_kinematics", "sample_dancer", "stance_height"]
 
 F64 = npt.NDArray[np.float64]
@@ -172,19 +174,6 @@ def stance_height(d: Dancer, thigh_deg: float, knee_deg: float) -> float:
     return d.thigh * math.cos(a) + d.shank * math.cos(a - b)
 
 
-def _rot(axis: int, angle: F64) -> F64:
-    """(T, 3, 3) rotations about a body axis (0 x, 1 y, 2 z) by ``angle`` rad (right-handed)."""
-    c, s = np.cos(angle), np.sin(angle)
-    r = np.zeros((*angle.shape, 3, 3))
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    r[..., axis, axis] = 1.0
-    r[..., i, i] = c
-    r[..., j, j] = c
-    r[..., i, j] = -s
-    r[..., j, i] = s
-    return r
-
-
 def _apply(r: F64, v: F64) -> F64:
     """(T, 3, 3) @ (T, 3) -> (T, 3)."""
     out: F64 = np.einsum("tij,tj->ti", r, v)
@@ -224,7 +213,7 @@ def forward_kinematics(d: Dancer, q: Mapping[str, F64], lift: F64) -> F64:
     """
     n = len(lift)
     out = np.zeros((n, 18, 3))
-    r_pelvis = _rot(1, np.radians(q["root_yaw"]))
+    r_pelvis = axis_rotation(1, np.radians(q["root_yaw"]))
 
     # Legs, in the pelvis frame (only yawed: the pelvis stays level).
     legs = {}
@@ -251,9 +240,9 @@ def forward_kinematics(d: Dancer, q: Mapping[str, F64], lift: F64) -> F64:
     # Torso about the mid-hip: yaw (twist), then forward lean, then side bend.
     r_torso = (
         r_pelvis
-        @ _rot(1, np.radians(q["torso_yaw"]))
-        @ _rot(0, np.radians(q["torso_pitch"]))
-        @ _rot(2, -np.radians(q["torso_roll"]))
+        @ axis_rotation(1, np.radians(q["torso_yaw"]))
+        @ axis_rotation(0, np.radians(q["torso_pitch"]))
+        @ axis_rotation(2, -np.radians(q["torso_roll"]))
     )
     neck = pelvis + _apply(r_torso, np.broadcast_to([0.0, d.torso, 0.0], (n, 3)))
     out[:, 1] = neck
@@ -271,9 +260,9 @@ def forward_kinematics(d: Dancer, q: Mapping[str, F64], lift: F64) -> F64:
     # chin 0.870 H) with the nose ~0.1 m in front of the ears.
     r_head = (
         r_torso
-        @ _rot(1, np.radians(q["head_yaw"]))
-        @ _rot(0, np.radians(q["head_pitch"]))
-        @ _rot(2, -np.radians(q["head_roll"]))
+        @ axis_rotation(1, np.radians(q["head_yaw"]))
+        @ axis_rotation(0, np.radians(q["head_pitch"]))
+        @ axis_rotation(2, -np.radians(q["head_roll"]))
     )
     pivot = neck + _apply(r_torso, _vec(q["head_glide"], 0.035 * d.height, -0.008 * d.height, n))
     s = d.height * d.head
