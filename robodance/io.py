@@ -15,23 +15,72 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from robodance.errors import FormatError, OutputError
+from robodance.errors import FormatError, OutputError, RobodanceError
 
 __all__ = [
     "atomic_dir",
     "atomic_output",
     "check_input_file",
     "check_output_path",
+    "check_version",
     "read_json",
     "write_json",
     "write_text",
 ]
 
 PathLike = str | os.PathLike[str]
+
+#: The header field of every versioned format: a ``"major.minor"`` string (docs/formats.md).
+VERSION_FIELD = "version"
+#: The name older pose files, corpus indexes and model metadata use for it;
+#: readers still take it from files written then.
+LEGACY_VERSION_FIELD = "format_version"
+
+
+def check_version(
+    header: Mapping[str, Any],
+    supported: str,
+    *,
+    what: str,
+    where: str,
+    prefix: str = "",
+    error: type[RobodanceError] = FormatError,
+) -> str:
+    """The version of a versioned file, checked against the ``"major.minor"`` this robodance writes.
+
+    Args:
+        header: The file's header fields (a JSON object, an ``.npz``'s arrays, model metadata).
+        supported: The version this robodance writes, e.g. ``"1.0"``; any version with the same
+            major is read.
+        what: What the file is, for the message (``"pose format"``, ``"checkpoint"``).
+        where: The file, for the message.
+        prefix: Prefix of the field names (``"robodance."`` in ONNX metadata).
+        error: The error type to raise.
+
+    The version is read from ``version``, else from the legacy ``format_version`` of older files.
+    Old checkpoints store a bare int (``1``), read as its major.
+
+    Returns:
+        The file's version as a string.
+
+    Raises:
+        ``error``: ``"<where>: <what> version <v> is not supported (this robodance reads 1.x)"``
+        when the version is missing or has another major.
+    """
+    found = header.get(prefix + VERSION_FIELD)
+    if found is None:
+        found = header.get(prefix + LEGACY_VERSION_FIELD)
+    version = "" if found is None else str(found)
+    major = supported.split(".")[0]
+    if version.split(".")[0] != major:
+        raise error(
+            f"{where}: {what} version {version or 'missing'} is not supported (this robodance reads {major}.x)"
+        )
+    return version
 
 
 def check_input_file(path: PathLike, *, what: str = "file") -> Path:

@@ -40,7 +40,7 @@ def metadata_of(ck: dict[str, Any], step_io: dict[str, Any]) -> dict[str, str]:
     hist = ck.get("history", [])
     return {
         "robodance.format": META_FORMAT,
-        "robodance.format_version": META_VERSION,
+        "robodance.version": META_VERSION,
         "robodance.preset": json.dumps(ck["preset"]),
         "robodance.skeleton": SKELETON,
         "robodance.keypoints": json.dumps(ck["keypoint_names"]),

@@ -27,7 +27,7 @@ from robodance.errors import FormatError, ModelError, UsageError
 from robodance.generate import mdn
 from robodance.generate.data import Codec, beat_features, resample, to_normalized
 from robodance.generate.presets import Preset, preset_from_dict
-from robodance.io import PathLike, check_input_file
+from robodance.io import PathLike, check_input_file, check_version
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import KEYPOINT_NAMES, NUM_KEYPOINTS
 
@@ -105,12 +105,9 @@ class ModelInfo:
 def _read_meta(path: Path, meta: dict[str, str]) -> ModelInfo:
     if meta.get("robodance.format") != META_FORMAT:
         raise ModelError(f"{path}: not a robodance generator model (no robodance metadata)")
-    version = meta.get("robodance.format_version", "")
-    if version.split(".")[0] != META_VERSION.split(".")[0]:
-        raise ModelError(
-            f"{path}: model format version {version or 'missing'} is not supported "
-            f"(this robodance reads {META_VERSION.split('.')[0]}.x)"
-        )
+    check_version(
+        meta, META_VERSION, what="model format", where=str(path), prefix="robodance.", error=ModelError
+    )
     skeleton = meta.get("robodance.skeleton", "")
     names = meta.get("robodance.keypoints", "")
     if skeleton != "coco18" or (names and json.loads(names) != list(KEYPOINT_NAMES)):

@@ -45,7 +45,7 @@ from robodance.errors import ModelError, UsageError
 from robodance.generate.data import Codec, TrainingSet, load_sequences, prepare
 from robodance.generate.model import FrameAE, GeneratorModel, build_model, count_parameters
 from robodance.generate.presets import Preset, get_preset, preset_from_dict
-from robodance.io import PathLike, atomic_output, write_text
+from robodance.io import PathLike, atomic_output, check_version, write_text
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import KEYPOINT_NAMES
 from robodance.progress import progress
@@ -63,7 +63,7 @@ log = logging.getLogger(__name__)
 
 CHECKPOINT: Final[str] = "checkpoint.pt"
 CHECKPOINT_FORMAT: Final[str] = "robodance.generate.checkpoint"
-CHECKPOINT_VERSION: Final[int] = 1
+CHECKPOINT_VERSION: Final[str] = "1.0"  # older checkpoints hold the int 1, read as 1.x
 SKELETON: Final[str] = "coco18"
 
 
@@ -174,10 +174,7 @@ def load_checkpoint(run: PathLike) -> dict[str, Any]:
         raise ModelError(f"{path}: not a readable checkpoint ({type(e).__name__})") from e
     if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
         raise ModelError(f"{path}: not a robodance generator checkpoint")
-    if int(ck.get("version", 0)) != CHECKPOINT_VERSION:
-        raise ModelError(
-            f"{path}: checkpoint version {ck.get('version')} is not supported (this robodance reads {CHECKPOINT_VERSION})"
-        )
+    check_version(ck, CHECKPOINT_VERSION, what="checkpoint", where=str(path), error=ModelError)
     return ck
 
 

@@ -53,6 +53,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robodance.errors import FormatError, UsageError
+from robodance.io import check_version
 from robodance.music._librosa import import_librosa
 from robodance.music.audio import Audio
 from robodance.music.tap import BPM_MAX, BPM_MIN, check_bpm
@@ -197,8 +198,7 @@ def beat_grid_from_dict(d: Any, *, where: str = "beats") -> BeatGrid:
     """Rebuild a :class:`BeatGrid` from :meth:`BeatGrid.to_dict` output; FormatError otherwise."""
     if not isinstance(d, dict) or d.get("format") != FORMAT:
         raise FormatError(f"{where}: not a robodance beat file (format {FORMAT!r} expected)")
-    if str(d.get("version", "")).split(".")[0] != FORMAT_VERSION.split(".")[0]:
-        raise FormatError(f"{where}: beat file version {d.get('version')!r} is not supported")
+    check_version(d, FORMAT_VERSION, what="beat file", where=where)
     try:
         return BeatGrid(
             tempo=check_bpm(float(d["tempo"]), what=f"{where}: tempo"),

@@ -29,7 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robodance.errors import FormatError
-from robodance.io import PathLike, atomic_output, check_input_file
+from robodance.io import PathLike, atomic_output, check_input_file, check_version
 from robodance.pose.skeleton import NUM_KEYPOINTS
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "Frame", "PoseSequence", "load_poses", "save_poses"]
@@ -151,7 +151,7 @@ def save_poses(path: PathLike, poses: PoseSequence, *, inputs: tuple[PathLike, .
     """Write ``poses`` to ``path`` (``.npz``) atomically."""
     arrays: dict[str, Any] = {
         "format": np.array(FORMAT),
-        "format_version": np.array(FORMAT_VERSION),
+        "version": np.array(FORMAT_VERSION),
         "keypoints": poses.keypoints,
         "fps": np.array(poses.fps, dtype=np.float64),
         "frame": np.array(poses.frame),
@@ -188,13 +188,7 @@ def load_poses(path: PathLike) -> PoseSequence:
     fmt = str(data.get("format", ""))
     if fmt != FORMAT:
         raise FormatError(f"{p}: not a robodance pose file (format {fmt or 'missing'!r})")
-    version = str(data.get("format_version", ""))
-    major = version.split(".")[0]
-    if major != FORMAT_VERSION.split(".")[0]:
-        raise FormatError(
-            f"{p}: pose format version {version or 'missing'} is not supported "
-            f"(this robodance reads {FORMAT_VERSION.split('.')[0]}.x)"
-        )
+    check_version(data, FORMAT_VERSION, what="pose format", where=str(p))
     try:
         metadata = json.loads(str(data.get("metadata_json", "{}")))
         image_size = data.get("image_size")

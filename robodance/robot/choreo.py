@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robodance.errors import ChoreographyError
-from robodance.io import PathLike, read_json, write_json
+from robodance.io import PathLike, check_version, read_json, write_json
 
 __all__ = [
     "FORMAT",
@@ -173,12 +173,7 @@ class Choreography:
         if not isinstance(doc, dict) or doc.get("format") != FORMAT:
             got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
             raise ChoreographyError(f"{where}: not a robodance choreography (format {got!r})")
-        version = str(doc.get("version", ""))
-        if version.split(".")[0] != VERSION.split(".")[0]:
-            raise ChoreographyError(
-                f"{where}: choreography version {version or 'missing'} is not supported "
-                f"(this robodance reads {VERSION.split('.')[0]}.x)"
-            )
+        check_version(doc, VERSION, what="choreography", where=where, error=ChoreographyError)
         try:
             jsonschema.validate(doc, schema())
         except jsonschema.ValidationError as e:

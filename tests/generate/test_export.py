@@ -52,7 +52,7 @@ def test_metadata_describes_the_model(tiny_models, name):
     meta = {p.key: p.value for p in proto.metadata_props}
     ck = load_checkpoint(tiny_models[name].parent / f"run_{name}")
     assert meta["robodance.format"] == "robodance.generator"
-    assert meta["robodance.format_version"] == "1.0"
+    assert meta["robodance.version"] == "1.0"
     assert meta["robodance.skeleton"] == "coco18"
     assert json.loads(meta["robodance.preset"]) == ck["preset"]
     assert json.loads(meta["robodance.codec"]) == ck["codec"]

@@ -111,7 +111,7 @@ def test_loading_rejects_bad_files(tmp_path, tiny_models):
     other = _rewrite(tiny_models["ae"], tmp_path / "body25.onnx", **{"robodance.skeleton": "body25"})
     with pytest.raises(ModelError, match="skeleton 'body25'"):
         Generator.load(other)
-    v2 = _rewrite(tiny_models["ae"], tmp_path / "v2.onnx", **{"robodance.format_version": "2.0"})
+    v2 = _rewrite(tiny_models["ae"], tmp_path / "v2.onnx", **{"robodance.version": "2.0"})
     with pytest.raises(ModelError, match="version 2.0 is not supported"):
         Generator.load(v2)
     foreign = _rewrite(tiny_models["ae"], tmp_path / "foreign.onnx", **{"robodance.format": "something.else"})

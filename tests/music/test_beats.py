@@ -159,7 +159,7 @@ def test_grid_views_and_json_round_trip() -> None:
     ("doc", "needle"),
     [
         ({"format": "other"}, "not a robodance beat file"),
-        ({"format": "robodance.beats", "version": "2.0"}, "version '2.0' is not supported"),
+        ({"format": "robodance.beats", "version": "2.0"}, "version 2.0 is not supported"),
         ({"format": "robodance.beats", "version": "1.0", "tempo": 100.0}, "invalid beat file"),
         ({"format": "robodance.beats", "version": "1.0", "tempo": 100, "duration": 5, "beats": [2, 1]},
          "strictly increasing"),

@@ -108,7 +108,7 @@ def test_load_errors(tmp_path: Path) -> None:
     seq = _seq()
     save_poses(future, seq)
     data = dict(np.load(future))
-    data["format_version"] = np.array("2.0")
+    data["version"] = np.array("2.0")
     np.savez(future, **data)
     with pytest.raises(FormatError, match="version 2.0 is not supported"):
         load_poses(future)

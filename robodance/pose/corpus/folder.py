@@ -13,7 +13,15 @@ from typing import Any, Final
 
 from robodance import __version__
 from robodance.errors import FormatError, OutputError
-from robodance.io import PathLike, atomic_dir, check_output_path, read_json, write_json, write_text
+from robodance.io import (
+    PathLike,
+    atomic_dir,
+    check_output_path,
+    check_version,
+    read_json,
+    write_json,
+    write_text,
+)
 from robodance.pose.corpus.adavus import ADAVU_NAMES
 from robodance.pose.corpus.synth import GENERATOR, LICENCE, SOURCE, CorpusOptions, _check_args, synthesize
 from robodance.pose.sequence import PoseSequence, load_poses, save_poses
@@ -87,7 +95,7 @@ def write_corpus(
     names = [f"take_{i:03d}.npz" for i in range(len(takes))]
     index: dict[str, Any] = {
         "format": INDEX_FORMAT,
-        "format_version": INDEX_VERSION,
+        "version": INDEX_VERSION,
         "source": SOURCE,
         "generator": GENERATOR,
         "robodance_version": __version__,
@@ -140,9 +148,7 @@ def load_corpus(path: PathLike) -> list[PoseSequence]:
     index = read_json(p / INDEX_NAME, what="corpus index (index.json)")
     if not isinstance(index, dict) or index.get("format") != INDEX_FORMAT:
         raise FormatError(f"{p / INDEX_NAME}: not a robodance corpus index")
-    version = str(index.get("format_version", ""))
-    if version.split(".")[0] != INDEX_VERSION.split(".")[0]:
-        raise FormatError(f"{p / INDEX_NAME}: corpus index version {version or 'missing'} is not supported")
+    check_version(index, INDEX_VERSION, what="corpus index", where=str(p / INDEX_NAME))
     takes = index.get("takes")
     if not isinstance(takes, list) or not all(
         isinstance(t, dict) and isinstance(t.get("file"), str) for t in takes
