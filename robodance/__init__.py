@@ -5,15 +5,21 @@ servo robot within its limits, checked, and played in MuJoCo or on Dynamixel ser
 
 Stages (imports follow the data flow): ``pose`` -> ``generate``; ``pose`` -> ``retarget`` ->
 ``backends`` -> ``play`` -> ``cli``, with ``robot`` (configs, choreography, safety) the contract
-the later stages share. Heavy dependencies are imported only where they are used: torch only in
-``generate.{model,train,export}``, mujoco only in ``retarget``, ``robot.feasibility`` and
-``backends.sim``, the Dynamixel SDK only in ``backends.dynamixel``.
+the later stages share. Heavy dependencies (torch, mujoco, the Dynamixel SDK, librosa) are
+imported only in the modules that need them: docs/architecture.md lists them, and
+tests/test_architecture.py checks the list against the source.
 """
 
 from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
 
 from robodance.errors import RobodanceError
 
 __all__ = ["RobodanceError", "__version__"]
 
-__version__ = "0.1.0"
+# The version lives in pyproject.toml only; `make setup` installs the package, which records it.
+try:
+    __version__ = version("robodance")
+except PackageNotFoundError:  # a source tree on sys.path without `make setup`
+    __version__ = "0+unknown"

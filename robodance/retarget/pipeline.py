@@ -41,6 +41,7 @@ from robodance.retarget.lifting import BONES, lift
 from robodance.retarget.motion import ServoTracker
 from robodance.robot.choreo import Choreography
 from robodance.robot.config import RobotConfig
+from robodance.robot.feasibility import check_feasibility
 from robodance.robot.model import RobotModel, load_model
 
 __all__ = ["DEFAULT_OPTIONS", "METHOD", "resolve_options", "retarget_poses"]
@@ -206,9 +207,6 @@ def retarget_poses(poses: PoseSequence, robot: RobotConfig, *, source_file: str 
     chor = Choreography(robot=robot.name, joints=robot.joint_names, positions=q, fps=poses.fps)
     feasibility = "not checked"
     if opts["verify"]:
-        # Imported here: robodance.robot.feasibility imports this package's collision module.
-        from robodance.robot.feasibility import check_feasibility
-
         report = check_feasibility(chor, robot)
         feasibility = report.summary()
         if not report.ok:
