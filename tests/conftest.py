@@ -11,7 +11,16 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 REPO = Path(__file__).resolve().parent.parent
-SHARED_DATA = REPO.parent / "shared" / "data" / "bharatanatyam-kinect"
+#: The shared Kinect takes: ``shared/`` beside the checkout (``/work/main`` -> ``/work/shared``) or
+#: beside the folder of worktrees (``/work/wt/<name>`` -> ``/work/shared``).
+SHARED_DATA = next(
+    (
+        d
+        for d in (p / "shared" / "data" / "bharatanatyam-kinect" for p in (REPO.parent, REPO.parent.parent))
+        if d.exists()
+    ),
+    REPO.parent / "shared" / "data" / "bharatanatyam-kinect",
+)
 
 
 @pytest.fixture(autouse=True)

@@ -114,7 +114,15 @@ def register(
     )
     op.add_argument("--image-size", type=_size, metavar="WxH", help="video frame size (default: inferred)")
     bv = imp.add_argument_group("BVH")
-    bv.add_argument("--joint-map", help="auto (default), kinect, cmu, or a .json/.toml map file")
+    bv.add_argument(
+        "--joint-map", help="auto (default), kinect, cmu, daz, genesis, or a .json/.toml map file"
+    )
+    bv.add_argument(
+        "--sides",
+        choices=("auto", "as-is", "swap"),
+        help="left/right labels: auto (default) swaps them when the anatomy says they are mirrored "
+        "(knees, feet, elbows bending the wrong way); as-is trusts them; swap always swaps",
+    )
     bv.add_argument("--view", choices=("front", "left", "right", "back"), help="camera side (default front)")
     bv.add_argument(
         "--yaw", type=_finite_float, help="camera yaw in degrees from the front (+: dancer's left)"
@@ -265,6 +273,7 @@ def cmd_import(args: argparse.Namespace) -> int:
         "units",
         "up",
         "size",
+        "sides",
     )
     op_flags = ("skeleton", "image_size")
     wrong = [f for f in (op_flags if kind == "bvh" else bvh_flags) if getattr(args, f) is not None]
@@ -303,6 +312,7 @@ def cmd_import(args: argparse.Namespace) -> int:
             joint_map=args.joint_map,
             units=args.units,
             up=args.up,
+            sides=args.sides,
         )
     else:
         options.update(skeleton=args.skeleton, image_size=args.image_size)
@@ -332,6 +342,15 @@ def cmd_export(args: argparse.Namespace) -> int:
     write_openpose(seq, args.openpose, stem=args.input.stem)
     print(f"wrote {seq.num_frames} OpenPose frames to {args.openpose}/")
     return 0
+
+
+def _anatomy(seq: Any) -> dict[str, Any] | None:
+    if seq.keypoints_3d is None:
+        return None
+    from robodance.pose.anatomy import sequence_anatomy
+
+    rep, facing = sequence_anatomy(seq.keypoints_3d, seq.confidence)
+    return {**rep.as_dict(), "facing_camera": facing, "summary": rep.describe()}
 
 
 def _info_dict(path: str, seq: Any) -> dict[str, Any]:
@@ -367,6 +386,7 @@ def _info_dict(path: str, seq: Any) -> dict[str, Any]:
         "frame": seq.frame,
         "image_size": list(seq.image_size) if seq.image_size else None,
         "keypoints_3d": seq.keypoints_3d is not None,
+        "anatomy": _anatomy(seq),
         "coverage": {n: float(cov[k]) for k, n in enumerate(KEYPOINT_NAMES)},
         "mean_confidence": {n: mean_conf[k] for k, n in enumerate(KEYPOINT_NAMES)},
         "upper_body_coverage": float(cov[list(UPPER_BODY)].mean()),
@@ -384,6 +404,18 @@ def _print_info(d: dict[str, Any]) -> None:
         frame += f", image {d['image_size'][0]}x{d['image_size'][1]} px"
     print(f"  frame         {frame}")
     print(f"  3-D points    {'yes (m, camera frame)' if d['keypoints_3d'] else 'no'}")
+    if d.get("anatomy"):
+        a = d["anatomy"]
+        facing = a["facing_camera"]
+        where = "no shoulders or hips" if facing is None else (
+            "faces the camera" if facing > 0.3 else "faces away from the camera" if facing < -0.3 else "side-on"
+        )  # fmt: skip
+        sides = {
+            True: "left/right look MIRRORED",
+            False: "left/right agree with the body",
+            None: "sides undecided",
+        }
+        print(f"  anatomy       {where}, {sides[a['mirrored']]} ({a['summary']})")
     print(f"  empty frames  {d['frames_with_nobody']}")
     if d["labels"]:
         parts = []

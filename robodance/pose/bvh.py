@@ -49,13 +49,25 @@ import numpy.typing as npt
 
 from robodance.errors import FormatError, UsageError
 from robodance.io import PathLike, check_input_file
+from robodance.pose.anatomy import check_anatomy
 from robodance.pose.camera import VIEWS, Camera, project
 from robodance.pose.rotation import axis_rotation
 from robodance.pose.sequence import PoseSequence
-from robodance.pose.skeleton import KEYPOINT_NAMES, L_HIP, L_SHOULDER, NUM_KEYPOINTS, R_HIP, R_SHOULDER
+from robodance.pose.skeleton import (
+    KEYPOINT_NAMES,
+    L_HIP,
+    L_SHOULDER,
+    MIRROR,
+    NUM_KEYPOINTS,
+    R_HIP,
+    R_SHOULDER,
+)
 
 __all__ = [
     "BUILTIN_JOINT_MAPS",
+    "HUMAN_HEIGHT_M",
+    "SIDES",
+    "TOE_JOINTS",
     "UNIT_SCALES",
     "Bvh",
     "BvhJoint",
@@ -69,6 +81,7 @@ __all__ = [
     "read_bvh",
     "read_bvh_poses",
     "rest_positions",
+    "skeleton_height",
 ]
 
 log = logging.getLogger(__name__)
@@ -94,15 +107,17 @@ _CHANNELS: Final[dict[str, str]] = {
 }
 
 
-def _side_map(shoulder: str, elbow: str, wrist: str) -> JointMap:
-    m: JointMap = {"nose": ("Head",), "neck": (f"Right{shoulder}", f"Left{shoulder}")}
-    for side, s in (("r", "Right"), ("l", "Left")):
+def _side_map(shoulder: str, elbow: str, wrist: str, *, sides: tuple[str, str] = ("Right", "Left"),
+              hip: str = "UpLeg", knee: str = "Leg", ankle: str = "Foot", head: str = "Head") -> JointMap:  # fmt: skip
+    r, l_ = sides
+    m: JointMap = {"nose": (head,), "neck": (f"{r}{shoulder}", f"{l_}{shoulder}")}
+    for side, s in (("r", r), ("l", l_)):
         m[f"{side}_shoulder"] = (f"{s}{shoulder}",)
         m[f"{side}_elbow"] = (f"{s}{elbow}",)
         m[f"{side}_wrist"] = (f"{s}{wrist}",)
-        m[f"{side}_hip"] = (f"{s}UpLeg",)
-        m[f"{side}_knee"] = (f"{s}Leg",)
-        m[f"{side}_ankle"] = (f"{s}Foot",)
+        m[f"{side}_hip"] = (f"{s}{hip}",)
+        m[f"{side}_knee"] = (f"{s}{knee}",)
+        m[f"{side}_ankle"] = (f"{s}{ankle}",)
     return m
 
 
@@ -110,7 +125,24 @@ def _side_map(shoulder: str, elbow: str, wrist: str) -> JointMap:
 BUILTIN_JOINT_MAPS: Final[dict[str, JointMap]] = {
     "kinect": _side_map("Shoulder", "Arm", "ForeArm"),
     "cmu": _side_map("Arm", "ForeArm", "Hand"),
+    # Poser / Daz Studio (Genesis 1-2, Victoria 4, Poser figures): hip, abdomen, chest, neck, head,
+    # rCollar, rShldr, rForeArm, rHand, rThigh, rShin, rFoot, rToe.
+    "daz": _side_map("Shldr", "ForeArm", "Hand", sides=("r", "l"), hip="Thigh", knee="Shin", ankle="Foot",
+                     head="head"),
+    # Daz Genesis 3 / 8: the twist-split limbs rShldrBend, rForearmBend, rThighBend.
+    "genesis": _side_map("ShldrBend", "ForearmBend", "Hand", sides=("r", "l"), hip="ThighBend", knee="Shin",
+                         ankle="Foot", head="head"),
+}  # fmt: skip
+
+#: Points only the anatomy check uses (:mod:`robodance.pose.anatomy`): per side the toe joint,
+#: the first of these names the file has (none: the feet cue is left out). A joint map file may
+#: name them too (``r_toe``, ``l_toe``).
+TOE_JOINTS: Final[dict[str, tuple[str, ...]]] = {
+    "r_toe": ("RightToeBase", "RightToe", "rToe", "RightToeBase_End", "RightFoot_End", "rFoot_End"),
+    "l_toe": ("LeftToeBase", "LeftToe", "lToe", "LeftToeBase_End", "LeftFoot_End", "lFoot_End"),
 }
+#: How the importer treats the file's left/right labels (``--sides``).
+SIDES: Final[tuple[str, ...]] = ("auto", "as-is", "swap")
 
 #: Forearm / upper-arm length of an adult (Winter 2009, fig. 4.1), for choosing a joint map.
 FOREARM_TO_UPPER_ARM: Final[float] = 0.146 / 0.186
@@ -472,15 +504,41 @@ def rest_positions(bvh: Bvh) -> F64:
     return pos
 
 
-def detect_unit_scale(bvh: Bvh) -> tuple[float, str]:
-    """(metres per unit, unit name) guessed from the rest-pose height; see the module doc."""
+#: A standing adult's height, metres: the range units are guessed into, and its middle (log scale).
+HUMAN_HEIGHT_M: Final[tuple[float, float]] = (1.2, 2.1)
+_TYPICAL_HEIGHT_M: Final[float] = math.sqrt(HUMAN_HEIGHT_M[0] * HUMAN_HEIGHT_M[1])
+
+
+def skeleton_height(bvh: Bvh) -> float:
+    """The rest pose's largest extent (file units): the height of a standing skeleton, or its
+    arm span in a T-pose (about the same for an adult)."""
     rest = rest_positions(bvh)
-    height = float((rest.max(axis=0) - rest.min(axis=0)).max())
-    if height <= 3.0:
+    return float((rest.max(axis=0) - rest.min(axis=0)).max())
+
+
+def detect_unit_scale(bvh: Bvh) -> tuple[float, str]:
+    """(metres per unit, unit name) guessed from the rest-pose height; see the module doc.
+
+    Every unit of :data:`UNIT_SCALES` is tried; the one that makes the skeleton a human's height
+    (:data:`HUMAN_HEIGHT_M`) wins, the one nearest the middle of the range (on a log scale) if
+    several or none do (then with a warning).
+    """
+    height = skeleton_height(bvh)
+    if not height > 0:
+        log.warning("%s: the rest pose has no extent; assuming metres", bvh.path)
         return 1.0, "m"
-    if height <= 300.0:
-        return 0.01, "cm"
-    return 0.001, "mm"
+    lo, hi = HUMAN_HEIGHT_M
+    ranked = sorted(UNIT_SCALES.items(), key=lambda kv: abs(math.log(height * kv[1] / _TYPICAL_HEIGHT_M)))
+    human = [(name, scale) for name, scale in ranked if lo <= height * scale <= hi]
+    name, scale = human[0] if human else ranked[0]
+    if not human:
+        log.warning("%s: no unit makes the skeleton (%.4g units tall) %g-%g m tall; guessed %s (%.2f m); "
+                    "give --units", bvh.path, height, lo, hi, name, height * scale)  # fmt: skip
+    else:
+        others = ", ".join(f"{n} {height * sc:.2f} m" for n, sc in human[1:])
+        log.info("%s: units guessed as %s: the skeleton is %.2f m tall%s", bvh.path, name, height * scale,
+                 f" (also human-sized in {others})" if others else "")  # fmt: skip
+    return scale, name
 
 
 # -- joint maps ---------------------------------------------------------------------------------
@@ -517,6 +575,8 @@ def _map_indices(bvh: Bvh, joint_map: Mapping[str, tuple[str, ...]], source: str
     relaxed = _resolver(bvh)
     out: list[list[int]] = [[] for _ in range(NUM_KEYPOINTS)]
     for kp, joints in joint_map.items():
+        if kp in TOE_JOINTS:
+            continue  # the anatomy check's extra points: see _toe_indices
         k = KEYPOINT_NAMES.index(kp)
         for name in joints:
             j = _resolve(bvh, name, relaxed)
@@ -547,8 +607,10 @@ def load_joint_map(path: PathLike) -> JointMap:
         raise FormatError(f"{p}: joint map must be a non-empty table of keypoint = joint name(s)")
     out: JointMap = {}
     for kp, v in data.items():
-        if kp not in KEYPOINT_NAMES:
-            raise FormatError(f"{p}: unknown keypoint {kp!r}; valid: {', '.join(KEYPOINT_NAMES)}")
+        if kp not in KEYPOINT_NAMES and kp not in TOE_JOINTS:
+            raise FormatError(
+                f"{p}: unknown keypoint {kp!r}; valid: {', '.join((*KEYPOINT_NAMES, *TOE_JOINTS))}"
+            )
         names = [v] if isinstance(v, str) else v
         if not (isinstance(names, list) and names and all(isinstance(n, str) and n for n in names)):
             raise FormatError(f"{p}: keypoint {kp!r} must map to a joint name or a list of names")
@@ -598,7 +660,7 @@ def choose_joint_map(
         return candidates[0][1], candidates[0][2]
     if isinstance(joint_map, Mapping):
         for kp in joint_map:
-            if kp not in KEYPOINT_NAMES:
+            if kp not in KEYPOINT_NAMES and kp not in TOE_JOINTS:
                 raise UsageError(f"joint map: unknown keypoint {kp!r}; valid: {', '.join(KEYPOINT_NAMES)}")
         # A bare string is one joint, not a sequence of one-letter names.
         m = {kp: (v,) if isinstance(v, str) else tuple(v) for kp, v in joint_map.items()}
@@ -614,6 +676,29 @@ def choose_joint_map(
 
 
 # -- BVH -> pose sequence -----------------------------------------------------------------------
+
+
+def _toe_indices(
+    bvh: Bvh, joint_map: str | PathLike | Mapping[str, tuple[str, ...]] | None
+) -> list[int | None]:
+    """Right and left toe joint indices for the anatomy check (None where there is none)."""
+    given: Mapping[str, Any] = {}
+    if isinstance(joint_map, Mapping):
+        given = joint_map
+    elif joint_map is not None and not (
+        isinstance(joint_map, str) and joint_map in ("auto", *BUILTIN_JOINT_MAPS)
+    ):
+        given = load_joint_map(joint_map)
+    relaxed = _resolver(bvh)
+    out: list[int | None] = []
+    for key in ("r_toe", "l_toe"):
+        if key in given:
+            names = (given[key],) if isinstance(given[key], str) else tuple(given[key])
+        else:
+            names = TOE_JOINTS[key]
+        hit = next((j for j in (_resolve(bvh, n, relaxed) for n in names) if j is not None), None)
+        out.append(hit)
+    return out
 
 
 def _facing(points: F64, valid: npt.NDArray[np.bool_], up: F64) -> F64 | None:
@@ -641,6 +726,7 @@ def bvh_to_poses(
     units: str | float = "auto",
     up: Literal["x", "y", "z"] = "y",
     fps: float | None = None,
+    sides: str = "auto",
 ) -> PoseSequence:
     """Turn parsed BVH into a pose sequence in image pixels, keeping the 3-D points.
 
@@ -653,11 +739,17 @@ def bvh_to_poses(
         units: ``"auto"`` (see the module doc), a :data:`UNIT_SCALES` name, or metres per unit.
         up: The world up axis of the file (BVH's convention is y).
         fps: Resample to this frame rate (default: the file's, 1 / Frame Time).
+        sides: ``"auto"``: check the take's anatomy (:mod:`robodance.pose.anatomy`) and swap left
+            and right when it says the labels are mirrored; ``"as-is"``: trust the labels;
+            ``"swap"``: always swap. The front (and so the camera) follows the corrected labels.
+            ``metadata["sides"]`` records the decision and the cues.
 
     Returns:
         keypoints (T, 18, 3) float32 px with confidence 1 where mapped, 0 for unmapped keypoints
         (eyes, ears); keypoints_3d (T, 18, 3) float32 m in the camera frame.
     """
+    if sides not in SIDES:
+        raise UsageError(f"sides must be one of {', '.join(SIDES)}, got {sides!r}")
     name, idx = choose_joint_map(bvh, joint_map)
     if isinstance(units, str):
         if units == "auto":
@@ -688,6 +780,25 @@ def bvh_to_poses(
         if joints:
             points[:, k] = world[:, joints].mean(axis=1)
             valid[:, k] = True
+    toe_idx = _toe_indices(bvh, joint_map)
+    toes = np.zeros((t, 2, 3))
+    toes_valid = np.zeros((t, 2), dtype=bool)
+    for k, j in enumerate(toe_idx):
+        if j is not None:
+            toes[:, k], toes_valid[:, k] = world[:, j], True
+    report = check_anatomy(points, valid, up_vec, toes=toes, toes_valid=toes_valid)
+    swap = sides == "swap" or (sides == "auto" and report.mirrored is True)
+    if swap:
+        points, valid = points[:, MIRROR], valid[:, MIRROR]
+    if sides == "auto" and swap:
+        log.warning("%s: left and right look mirrored (%s); swapped them, so the camera films the dancer's "
+                    "front (--sides as-is keeps the labels)", bvh.path, report.describe())  # fmt: skip
+    elif sides == "auto" and report.mirrored is None:
+        log.info("%s: the anatomy cannot tell whether left and right are mirrored (%s); kept the labels",
+                 bvh.path, report.describe())  # fmt: skip
+    elif sides != "auto" and report.mirrored is not None and report.mirrored != swap:
+        log.warning("%s: --sides %s, but the anatomy says the result is mirrored (%s)", bvh.path, sides,
+                    report.describe())  # fmt: skip
     facing = _facing(points, valid, up_vec)
     if facing is None:
         log.info("%s: no shoulders or hips mapped; the front view looks along the world -z", bvh.path)
@@ -707,6 +818,7 @@ def bvh_to_poses(
         "bvh_fps": bvh.fps,
         "bvh_frames": t,
         "up_axis": up,
+        "sides": {"option": sides, "swapped": bool(swap), "anatomy": report.as_dict()},
         "camera": {**cam.as_dict(), "focal_px": focal},
     }
     seq = PoseSequence(

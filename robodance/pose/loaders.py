@@ -7,7 +7,7 @@ the path; ``format=`` forces it (and picks one kind in a folder that mixes sever
 options go to the importer of that format:
 
 * ``bvh``: :func:`robodance.pose.bvh.bvh_to_poses` (``joint_map``, ``camera``, ``view``,
-  ``units``, ``up``, ``fps``);
+  ``units``, ``up``, ``fps``, ``sides``);
 * ``openpose``: :func:`robodance.pose.openpose.read_openpose` (``skeleton``, ``image_size``,
   ``fps``, ``tracking``);
 * ``npz``: none.
@@ -34,7 +34,7 @@ FORMATS: Final[tuple[str, ...]] = ("npz", "bvh", "openpose")
 
 _OPTIONS: Final[dict[str, frozenset[str]]] = {
     "npz": frozenset(),
-    "bvh": frozenset({"joint_map", "camera", "view", "units", "up", "fps"}),
+    "bvh": frozenset({"joint_map", "camera", "view", "units", "up", "fps", "sides"}),
     "openpose": frozenset({"skeleton", "image_size", "fps", "tracking"}),
 }
 

@@ -38,6 +38,7 @@ from robodance.pose.tracking import TrackParams, track_main_person
 
 __all__ = [
     "COMMON_SIZES",
+    "CONFIDENCE_TOLERANCE",
     "DEFAULT_FPS",
     "SIDECAR",
     "Skeleton",
@@ -100,10 +101,24 @@ def frame_files(folder: PathLike) -> list[tuple[int, Path]]:
     return numbered
 
 
-def read_openpose_frame(path: Path, skeleton: Skeleton | None = None) -> tuple[F64, str | None]:
+#: Confidences above 1 up to this are rounding in OpenPose's output (1.0008-1.022 seen in real
+#: files) and are clipped to 1 with a warning; above it, or below 0, the file is refused.
+CONFIDENCE_TOLERANCE: Final[float] = 1.1
+#: The person fields that hold the body keypoints: ``pose_keypoints_2d`` since OpenPose 1.2
+#: (file ``version`` 1.1 onwards), ``pose_keypoints`` in version 1.0 files.
+_POSE_FIELDS: Final[tuple[str, ...]] = ("pose_keypoints_2d", "pose_keypoints")
+
+
+def read_openpose_frame(path: Path, skeleton: Skeleton | None = None, *,
+                        clipped: list[float] | None = None,
+                        versions: set[str] | None = None) -> tuple[F64, str | None]:  # fmt: skip
     """The people of one frame file as (P, 18, 3) COCO-18 and the body model found.
 
-    ``skeleton`` forces the expected model; a file of the other model is an error.
+    ``skeleton`` forces the expected model; a file of the other model is an error. Confidences in
+    (1, :data:`CONFIDENCE_TOLERANCE`] are clipped to 1, and their values are appended to
+    ``clipped`` when it is given (the caller warns once). Both layouts are read: version 1.0's
+    ``pose_keypoints`` and the later ``pose_keypoints_2d``; the file's ``version`` is added to
+    ``versions`` when given.
     """
     try:
         data = json.loads(path.read_bytes())
@@ -116,18 +131,26 @@ def read_openpose_frame(path: Path, skeleton: Skeleton | None = None) -> tuple[F
     people = data.get("people") if isinstance(data, dict) else None
     if not isinstance(people, list):
         raise FormatError(f"{path}: not an OpenPose keypoints file (no 'people' list)")
+    version = data.get("version")
+    if versions is not None and version is not None:
+        versions.add(str(version))
+    if version is not None and not (isinstance(version, int | float | str) and _known_version(version)):
+        log.debug("%s: OpenPose file version %r not seen before; reading it like 1.x", path, version)
     found: str | None = None
     out: list[F64] = []
     for i, person in enumerate(people):
-        values = person.get("pose_keypoints_2d") if isinstance(person, dict) else None
+        field = next((f for f in _POSE_FIELDS if isinstance(person, dict) and f in person), _POSE_FIELDS[0])
+        values = person.get(field) if isinstance(person, dict) else None
         if not isinstance(values, list):
-            raise FormatError(f"{path}: person {i} has no 'pose_keypoints_2d' list")
+            raise FormatError(
+                f"{path}: person {i} has no 'pose_keypoints_2d' list (nor version 1.0's 'pose_keypoints')"
+            )
         if not values:  # OpenPose writes [] when the body model was off
             continue
         model = _BY_COUNT.get(len(values))
         if model is None:
             raise FormatError(
-                f"{path}: person {i} has {len(values)} values in pose_keypoints_2d; "
+                f"{path}: person {i} has {len(values)} values in {field}; "
                 f"expected {_VALUES['coco18']} (COCO-18) or {_VALUES['body25']} (BODY_25)"
             )
         if skeleton is not None and model != skeleton:
@@ -148,16 +171,30 @@ def read_openpose_frame(path: Path, skeleton: Skeleton | None = None) -> tuple[F
                 raise FormatError(f"{path}: person {i} has non-numeric values (null) in pose_keypoints_2d")
             raise FormatError(f"{path}: person {i} has NaN or infinite values in pose_keypoints_2d")
         conf = arr[:, 2]
-        if conf.min() < 0 or conf.max() > 1 + 1e-6:
+        if conf.min() < 0 or conf.max() > CONFIDENCE_TOLERANCE:
+            k = int(np.argmin(conf)) if conf.min() < 0 else int(np.argmax(conf))
             raise FormatError(
-                f"{path}: person {i} has confidences outside [0, 1] ({conf.min():.3g} .. {conf.max():.3g})"
+                f"{path}: person {i} keypoint {k} has confidence {float(conf[k]):.6g}, outside [0, 1] "
+                f"(values up to {CONFIDENCE_TOLERANCE:g} are clipped to 1)"
             )
+        over = conf > 1.0
+        if over.any():
+            if clipped is not None:
+                clipped.extend(float(c) for c in conf[over])
+            arr[over, 2] = 1.0
         if model == "body25":
             arr = arr[BODY25_TO_COCO18]
         out.append(arr)
     if not out:
         return np.zeros((0, NUM_KEYPOINTS, 3)), found
     return np.stack(out), found
+
+
+def _known_version(version: float | str) -> bool:
+    try:
+        return 0.0 < float(version) < 2.0
+    except ValueError:
+        return False
 
 
 def infer_image_size(keypoints: F64) -> tuple[int, int]:
@@ -218,8 +255,13 @@ def read_openpose(
     frames: list[F64] = [np.zeros((0, NUM_KEYPOINTS, 3))] * t
     model: str | None = skeleton
     model_file: Path | None = None
+    clipped: list[float] = []
+    clipped_files = 0
+    versions: set[str] = set()
     for num, path in files:
-        people, found = read_openpose_frame(path, skeleton)
+        before = len(clipped)
+        people, found = read_openpose_frame(path, skeleton, clipped=clipped, versions=versions)
+        clipped_files += len(clipped) > before
         if found is not None and model is None:
             model, model_file = found, path
         elif found is not None and found != model:
@@ -227,6 +269,9 @@ def read_openpose(
                 f"{path}: {_LABEL[found]} data, but {model_file} was {_LABEL[model or '']}; one body model per folder"
             )
         frames[num - first] = people
+    if clipped:
+        log.warning("%s: %d confidences above 1 (up to %.6g) in %d of %d files clipped to 1", d, len(clipped),
+                    max(clipped), clipped_files, len(files))  # fmt: skip
     if len(files) != t:
         log.warning(
             "%s: %d frame numbers missing between %d and %d; those frames are empty",
@@ -275,6 +320,8 @@ def read_openpose(
         "first_frame": first,
         "image_size_inferred": inferred,
         "tracking": result.as_dict(),
+        "versions": sorted(versions),
+        "confidences_clipped": len(clipped),
     }
     if result.crowded_frames:
         log.info(

@@ -9,6 +9,7 @@ place off: RightShoulder at the shoulder, RightArm at the elbow, RightForeArm at
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -232,3 +233,63 @@ def fn_sequence(fn: Callable[[np.ndarray], np.ndarray], frames: int, fps: float 
     kp = np.stack([standing_person(320, 150, 100) for _ in range(frames)])
     kp[..., :2] += fn(t)[:, None, :]
     return PoseSequence(keypoints=kp, fps=fps, image_size=(640, 480))
+
+
+def dancing_kinect_rows(frames: int = 60, *, yaw: float = 0.0, seed: int = 1) -> np.ndarray:
+    """Motion for :func:`kinect_spec` that an anatomy check can judge: knees bent forward (hip
+    flexion with knee flexion, as in a plié), elbows bent with the forearms forward, toes forward,
+    the body turned ``yaw`` degrees about the vertical, with some movement."""
+    spec = kinect_spec()
+    names = joint_names(spec)
+    rows = kinect_rows(frames, seed)
+    from scipy.spatial.transform import Rotation
+
+    # Root: turn the Z-up offsets to Y up (Xrotation -90), then turn about the world vertical.
+    upright = Rotation.from_euler("y", yaw, degrees=True) * Rotation.from_euler("x", -90, degrees=True)
+    with warnings.catch_warnings():  # X = -90 is gimbal lock for ZXY: any split of Z and Y is exact
+        warnings.simplefilter("ignore", UserWarning)
+        rows[:, 3:6] = upright.as_euler("ZXY", degrees=True)  # channels Zrotation Xrotation Yrotation
+    t = np.arange(frames) / 30.0
+    rng = np.random.default_rng(seed)
+
+    def col(name: str, axis: int) -> int:  # axis: 0 Z, 1 X, 2 Y rotation
+        return 6 + 3 * (names.index(name) - 1) + axis
+
+    for side in ("Left", "Right"):
+        wobble = 8.0 * np.sin(2 * np.pi * rng.uniform(0.3, 0.8) * t)
+        # In the Z-up offset frame the front is -y: Xrotation < 0 swings a bone down-and-forward.
+        rows[:, col(f"{side}UpLeg", 1)] = -35.0 + wobble
+        rows[:, col(f"{side}Leg", 1)] = 60.0 - wobble
+        rows[:, col(f"{side}Foot", 1)] = -20.0
+        # The elbow joint ("Arm" in this layout) turns the forearm toward the front (-y).
+        sign = 1.0 if side == "Right" else -1.0
+        rows[:, col(f"{side}Arm", 0)] = sign * (70.0 + 15.0 * np.sin(2 * np.pi * rng.uniform(0.5, 1.0) * t))
+        rows[:, col(f"{side}Shoulder", 0)] = 0.0
+    return rows
+
+
+def mirror_labels(text: str) -> str:
+    """A BVH text with every Left and Right in the joint names swapped (the Kinect mirror)."""
+    return text.replace("Left", "\0").replace("Right", "Left").replace("\0", "Right")
+
+
+def daz_spec() -> Spec:
+    """A Poser / Daz Studio layout (Y-up offsets in cm): hip, abdomen, chest, neck, head, rCollar,
+    rShldr, rForeArm, rHand, rThigh, rShin, rFoot, rToe."""
+    leg = lambda s, x: _j(  # noqa: E731
+        f"{s}Thigh", (x, -8, 0), _j(f"{s}Shin", (0, -43, 1), _j(f"{s}Foot", (0, -41, -3), _j(f"{s}Toe", (0, -5, 12), _end((0, 0, 4)))))
+    )  # fmt: skip
+    arm = lambda s, x: _j(  # noqa: E731
+        f"{s}Collar",
+        (x * 3, 20, 0),
+        _j(f"{s}Shldr", (x * 14, 0, 0), _j(f"{s}ForeArm", (x * 28, 0, 0), _j(f"{s}Hand", (x * 24, 0, 0), _end((x * 18, 0, 0))))),
+    )  # fmt: skip
+    return _j(
+        "hip",
+        (0, 100, 0),
+        leg("l", 9.0),
+        leg("r", -9.0),
+        _j("abdomen", (0, 8, 0), _j("chest", (0, 15, 0), arm("r", -1.0), arm("l", 1.0),
+                                    _j("neck", (0, 25, 0), _j("head", (0, 9, 0), _end((0, 20, 0)))))),
+        ch=ROOT6,
+    )  # fmt: skip

@@ -259,3 +259,65 @@ def test_real_kinect_data_if_present() -> None:
     upper = np.linalg.norm(k3[:, 3] - k3[:, 2], axis=-1)
     fore = np.linalg.norm(k3[:, 4] - k3[:, 3], axis=-1)
     assert 0.25 < upper.mean() < 0.40 and 0.25 < fore.mean() < 0.40
+
+
+def _scaled(spec: samples.Spec, factor: float) -> samples.Spec:
+    name, off, ch, kids = spec
+    return (name, tuple(v * factor for v in off), ch, [_scaled(k, factor) for k in kids])  # type: ignore[return-value]
+
+
+@settings(max_examples=40, deadline=None)
+@given(height=st.floats(1.25, 2.05), unit=st.sampled_from(["m", "cm", "mm", "in", "cmu"]))
+def test_units_guessed_from_a_human_height(height: float, unit: str) -> None:
+    from robodance.pose.bvh import UNIT_SCALES, skeleton_height
+
+    base = parse_bvh(samples.bvh_text(samples.cmu_spec(), samples.cmu_rows(1)))
+    metres = skeleton_height(base) * 0.01  # the sample is in cm
+    spec = _scaled(samples.cmu_spec(), height / metres / UNIT_SCALES[unit] * 0.01)
+    bvh = parse_bvh(samples.bvh_text(spec, samples.cmu_rows(1) * 0))
+    scale, name = detect_unit_scale(bvh)
+    assert name == unit and scale == UNIT_SCALES[unit]
+    assert skeleton_height(bvh) * scale == pytest.approx(height, rel=1e-4)
+
+
+def test_cmu_file_of_28_units_is_read_in_cmu_units(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    # A CMU conversion 28 units tall came out 0.28 m under the old "H <= 300: cm" rule.
+    base = parse_bvh(samples.bvh_text(samples.cmu_spec(), samples.cmu_rows(1)))
+    from robodance.pose.bvh import skeleton_height
+
+    spec = _scaled(samples.cmu_spec(), 28.0 / skeleton_height(base))
+    path = samples.write_bvh(tmp_path / "cmu.bvh", spec, samples.cmu_rows(3) * 0)
+    with caplog.at_level("INFO", logger="robodance.pose.bvh"):
+        seq = read_bvh_poses(path)
+    assert seq.metadata["bvh_units"] == "cmu"
+    assert any("units guessed as cmu: the skeleton is 1.58 m tall" in r.getMessage() for r in caplog.records)
+    # Nothing human-sized: the nearest guess, with a warning that says to give --units.
+    tiny = samples.write_bvh(
+        tmp_path / "tiny.bvh", _scaled(samples.cmu_spec(), 0.001), samples.cmu_rows(2) * 0
+    )
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="robodance.pose.bvh"):
+        read_bvh_poses(tiny)
+    assert any("no unit makes the skeleton" in r.getMessage() and "give --units" in r.getMessage()
+               for r in caplog.records)  # fmt: skip
+
+
+def test_daz_poser_joint_map(tmp_path: Path) -> None:
+    spec = samples.daz_spec()
+    rows = np.zeros((10, samples.channel_count(spec)))
+    rows[:, 0:3] = [0.0, 100.0, 0.0]
+    path = samples.write_bvh(tmp_path / "daz.bvh", spec, rows)
+    bvh = read_bvh(path)
+    name, idx = choose_joint_map(bvh)
+    assert name == "daz"
+    for kp, joint in (("r_shoulder", "rShldr"), ("r_elbow", "rForeArm"), ("r_wrist", "rHand"),
+                      ("l_hip", "lThigh"), ("l_knee", "lShin"), ("l_ankle", "lFoot"), ("nose", "head")):  # fmt: skip
+        assert [bvh.names[i] for i in idx[index_of(kp)]] == [joint]
+    seq = read_bvh_poses(path)
+    assert seq.metadata["joint_map"] == "daz" and seq.metadata["bvh_units"] == "cm"
+    # The toes (rToe, 12 cm in front of the ankle) vote: the labels agree with the body.
+    assert seq.metadata["sides"]["anatomy"]["cues"]["feet"]["agree"] == 1.0
+    assert np.all(seq.xy[:, SHOULDERS[0], 0] < seq.xy[:, SHOULDERS[1], 0])
+    assert seq.keypoints_3d is not None
+    np.testing.assert_allclose(np.linalg.norm(seq.keypoints_3d[:, 3] - seq.keypoints_3d[:, 2], axis=-1), 0.28,
+                               atol=1e-5)  # fmt: skip

@@ -142,7 +142,7 @@ def test_infer_image_size() -> None:
         ('{"people": [{"pose_keypoints_2d": [NaN' + ", 1" * 53 + "]}]}", "person 0 has NaN or infinite values"),
         ('{"people": [{"pose_keypoints_2d": [Infinity' + ", 1" * 53 + "]}]}", "NaN or infinite"),
         ('{"people": [{"pose_keypoints_2d": [null' + ", 1" * 53 + "]}]}", "non-numeric values"),
-        ('{"people": [{"pose_keypoints_2d": [1, 1, 2' + ", 1" * 51 + "]}]}", r"confidences outside \[0, 1\]"),
+        ('{"people": [{"pose_keypoints_2d": [1, 1, 2' + ", 1" * 51 + "]}]}", r"keypoint 0 has confidence 2, outside \[0, 1\]"),
     ],
 )  # fmt: skip
 def test_bad_frame_files(tmp_path: Path, content: str, message: str) -> None:
@@ -249,3 +249,59 @@ def test_image_size_that_does_not_fit_the_points_warns(
     assert any(
         "lie outside the 100x100 image; is the image size right?" in r.getMessage() for r in caplog.records
     )
+
+
+def _frame_json(people: list[np.ndarray], *, version: object = 1.3, field: str = "pose_keypoints_2d") -> str:
+    body: dict[str, object] = {"people": [{"person_id": [-1], field: p.reshape(-1).tolist()} for p in people]}
+    if version is not None:
+        body = {"version": version, **body}
+    return json.dumps(body)
+
+
+def test_confidences_slightly_above_one_are_clipped_with_one_warning(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    # As in a real multi-person OpenPose folder: body confidences of 1.0008 .. 1.022.
+    d = tmp_path / "op"
+    d.mkdir()
+    over = [1.0008, 1.022, 1.0113]
+    for t in range(3):
+        a, b = standing_person(200, 150, 100), standing_person(450, 160, 90)
+        a[t + 2, 2] = over[t]
+        b[5, 2] = 1.0031
+        (d / f"v_{t:012d}_keypoints.json").write_text(_frame_json([a, b]))
+    with caplog.at_level("WARNING", logger="robodance.pose.openpose"):
+        seq = read_openpose(d, image_size=(640, 480))
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warnings) == 1
+    assert "6 confidences above 1 (up to 1.022) in 3 of 3 files clipped to 1" in warnings[0]
+    assert seq.confidence.max() == 1.0 and seq.metadata["openpose"]["confidences_clipped"] == 6
+    assert seq.confidence[0, 2] == 1.0  # the clipped point is kept, not dropped
+
+
+@pytest.mark.parametrize("bad", [1.1001, 1.5, -0.02])
+def test_clearly_wrong_confidences_are_refused_with_their_value(tmp_path: Path, bad: float) -> None:
+    d = tmp_path / "op"
+    d.mkdir()
+    p = standing_person(300, 150, 100)
+    p[7, 2] = bad
+    (d / "v_000000000000_keypoints.json").write_text(_frame_json([p]))
+    with pytest.raises(FormatError, match=rf"person 0 keypoint 7 has confidence {bad:g}, outside \[0, 1\]"):
+        read_openpose(d)
+
+
+@pytest.mark.parametrize("version", [1.0, "1.0", 0.1])
+def test_old_layout_pose_keypoints(tmp_path: Path, version: object) -> None:
+    # OpenPose 1.0 wrote "pose_keypoints" (1.2 onwards: "pose_keypoints_2d").
+    d = tmp_path / "op"
+    d.mkdir()
+    for t in range(4):
+        (d / f"old_{t:012d}_keypoints.json").write_text(
+            _frame_json([standing_person(300 + t, 150, 100)], version=version, field="pose_keypoints")
+        )
+    seq = read_openpose(d, image_size=(640, 480))
+    np.testing.assert_allclose(seq.keypoints[3], standing_person(303, 150, 100), rtol=1e-6)
+    assert seq.metadata["openpose"]["versions"] == [str(version)]
+    (d / "old_000000000004_keypoints.json").write_text(json.dumps({"version": 1.0, "people": [{"face": []}]}))
+    with pytest.raises(FormatError, match=r"person 0 has no 'pose_keypoints_2d' list \(nor version 1.0's"):
+        read_openpose(d)
