@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +45,7 @@ def test_mirrored_bvh_is_swapped_and_faces_the_camera(tmp_path: Path, yaw: float
     a = read_bvh_poses(true)
     with caplog.at_level("WARNING", logger="robodance.pose.bvh"):
         m = read_bvh_poses(mirrored)
-    lines = [r.getMessage() for r in caplog.records]
+    lines = [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
     assert (
         len(lines) == 1 and "left and right look mirrored" in lines[0] and "knees bend backwards" in lines[0]
     )
