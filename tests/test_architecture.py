@@ -26,6 +26,7 @@ ALLOWED: dict[str, set[str]] = {
     "music": {"errors", "io", "progress", "pose", "robot", "generate", "video"},
     "backends": {"errors", "io", "progress", "pose", "robot", "telemetry", "video"},
     "play": {"errors", "backends", "robot", "telemetry"},
+    "compose": {"errors", "io", "progress", "pose", "robot", "retarget", "generate", "music"},
 }
 
 #: Heavy third-party libraries and the module prefixes allowed to import them.
@@ -96,7 +97,7 @@ def test_cli_imports_stages_lazily() -> None:
                 assert top not in HEAVY and top not in ("onnxruntime", "av", "matplotlib"), (
                     f"{path.name}: {n}"
                 )
-                for heavy_stage in ("generate", "retarget", "backends", "music"):
+                for heavy_stage in ("generate", "retarget", "backends", "music", "compose"):
                     assert n in LIGHT or not n.startswith(f"robodance.{heavy_stage}"), (
                         f"{path.name} imports {n} at module level"
                     )

@@ -233,6 +233,7 @@ class Generator:
         sigma_scale: float = 1.0,
         prime: PoseSequence | None = None,
         beats: Sequence[float] | npt.NDArray[np.floating] | None = None,
+        hold: Sequence[int] = (),
     ) -> PoseSequence:
         """Generate ``seconds`` of dance.
 
@@ -248,6 +249,11 @@ class Generator:
             beats: For a beat-conditioned model: the beat position (beats since the start, float)
                 of each generated frame, ``(round(seconds * fps),)``. Default: a steady beat at the
                 model's training tempo (``codec.bpm``) continuing the prime's beat.
+            hold: COCO-18 indices of keypoints held fixed where the prime leaves them (e.g. the
+                nose, 0, for a still head) while the rest is generated. A frame model is fed the
+                held positions at every step, so the free keypoints move with them; the other
+                kinds overwrite them in the output. Keypoints the model does not generate are
+                ignored.
         Returns:
             ``(T, 18, 3)`` keypoints in the ``"normalized"`` frame at :attr:`fps`; keypoints the model
             does not generate have confidence 0. Metadata names the model, seed and settings; a
@@ -271,10 +277,11 @@ class Generator:
                     f"beats must be {n} finite beat positions (one per frame), got shape {beat_arr.shape}"
                 )
         kind = self.codec.kind
+        held = self._held_dims(hold, raw_prime)
         clipped = 0
         if kind == "frame_lstm":
             raw, clipped = self._roll_frame_lstm(
-                raw_prime, prime_beats, beat_arr, n, rng, temperature, sigma_scale
+                raw_prime, prime_beats, beat_arr, n, rng, temperature, sigma_scale, held
             )
         elif kind == "joint_lstm":
             raw = self._roll_window(
@@ -284,6 +291,14 @@ class Generator:
             raw = self._roll_window(raw_prime[-self.preset.lookback :], n, rng, temperature, sigma_scale)
         else:
             raw = self._roll_ae(raw_prime[-1], n, rng, temperature, sigma_scale)
+        if held is not None and kind != "frame_lstm":
+            raw = raw.copy()
+            dims, values = held
+            if kind == "joint_lstm":
+                steps = raw.reshape(n, NUM_KEYPOINTS, 3)
+                steps[:, dims, :] = values.astype(np.float32)
+            else:
+                raw[:, dims] = values.astype(np.float32)
         kp = self.codec.to_keypoints(raw)
         labels: dict[str, npt.NDArray[Any]] = {}
         if self.codec.cond_dim:
@@ -298,6 +313,8 @@ class Generator:
             "prime": prime_desc,
             "clipped_frames": int(clipped),
         }
+        if hold:
+            meta["hold"] = [KEYPOINT_NAMES[j] for j in hold]
         return PoseSequence(keypoints=kp, fps=self.fps, frame="normalized", labels=labels, metadata=meta)
 
     def _roll_frame_lstm(
@@ -309,6 +326,7 @@ class Generator:
         rng: np.random.Generator,
         temperature: float,
         sigma_scale: float,
+        held: tuple[npt.NDArray[np.intp], F64] | None = None,
     ) -> tuple[F32, int]:
         codec = self.codec
         assert codec.vel_scale is not None
@@ -343,6 +361,9 @@ class Generator:
                 clipped += 1
                 z = np.clip(z, -CLIP_STD, CLIP_STD)
                 new = z * scale + offset
+            if held is not None:
+                new[held[0]] = held[1]
+                z = (new - offset) / scale
             v = (new - pos) / vel_scale
             pos = new
             out[i] = pos
@@ -352,6 +373,29 @@ class Generator:
                 x[0, 2 * d :] = cond[i]
             params, state = self._run({"x": x, "state": state})
         return out, clipped
+
+    def _held_dims(self, hold: Sequence[int], raw_prime: F32) -> tuple[npt.NDArray[np.intp], F64] | None:
+        """Feature columns (joint kind: keypoint rows) of the held keypoints and their values."""
+        if not hold:
+            return None
+        for j in hold:
+            if not (isinstance(j, int | np.integer) and 0 <= j < NUM_KEYPOINTS):
+                raise UsageError(f"hold: {j!r} is not a COCO-18 keypoint index (0-{NUM_KEYPOINTS - 1})")
+        if self.codec.kind == "joint_lstm":
+            rows = np.array(sorted(set(hold)), dtype=np.intp)
+            last = raw_prime[-NUM_KEYPOINTS:].astype(np.float64)
+            return rows, last[rows]
+        joints = list(self.codec.joints)
+        cols = [
+            c
+            for j in sorted(set(hold))
+            if j in joints
+            for c in (2 * joints.index(j), 2 * joints.index(j) + 1)
+        ]
+        if not cols:
+            return None
+        dims = np.array(cols, dtype=np.intp)
+        return dims, raw_prime[-1, dims].astype(np.float64)
 
     def _roll_window(
         self, window_raw: F32, n: int, rng: np.random.Generator, temperature: float, sigma_scale: float
