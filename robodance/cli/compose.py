@@ -53,6 +53,54 @@ def register(
     )
     p.set_defaults(func=run_compose)
 
+    e = sub.add_parser(
+        "edit",
+        parents=[common],
+        help="cut, keep, concat, loop, mirror, speed, retime or insert a dance (.npz or .chor.json)",
+        description=EDIT_DOC,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    e.add_argument("input", type=Path, help="pose sequence (.npz) or choreography (.chor.json)")
+    e.add_argument("-o", "--output", type=Path, required=True, help="where to write the result (same kind)")
+    e.add_argument("--cut", action=_Op, metavar="A:B", help="remove A to B (s, or BAR:BEAT-BAR:BEAT)")
+    e.add_argument("--keep", action=_Op, metavar="A:B", help="keep only A to B")
+    e.add_argument("--concat", action=_Op, nargs="+", type=Path, metavar="OTHER", help="append dances")
+    e.add_argument("--loop", action=_Op, type=int, metavar="N", help="repeat N times")
+    e.add_argument("--mirror", action=_Op, nargs=0, help="swap left and right")
+    e.add_argument("--speed", action=_Op, type=float, metavar="X", help="play X times as fast")
+    e.add_argument("--retime", action=_Op, type=float, metavar="BPM", help="set to a new tempo")
+    e.add_argument("--insert-at", action=_Op, nargs=2, metavar=("T", "FILE"), help="insert FILE at time T")
+    e.add_argument(
+        "--blend", type=float, default=0.25, metavar="S", help="blend at each join, s (default 0.25)"
+    )
+    e.add_argument(
+        "--bpm", type=float, help="the input's tempo, for BAR:BEAT times and --retime (default: its own)"
+    )
+    e.add_argument("--robot", help="robot name or config path (default: the choreography's)")
+    e.set_defaults(func=run_edit, ops=[])
+
+
+class _Op(argparse.Action):
+    """Collects the edit flags in command-line order into ``ops``."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: object,
+                 option_string: str | None = None) -> None:  # fmt: skip
+        ops = list(getattr(namespace, "ops", None) or [])
+        ops.append((self.dest, values))
+        namespace.ops = ops
+
+
+def _span(text: str) -> tuple[str, str]:
+    """``A:B`` in seconds, or ``BAR:BEAT-BAR:BEAT`` (a dash between two grid positions)."""
+    t = text.strip()
+    if "-" in t and t.count(":") == 2:
+        a, b = t.split("-", 1)
+    elif t.count(":") == 1:
+        a, b = t.split(":")
+    else:
+        raise UsageError(f"{text!r}: give A:B in seconds (2:5.5) or BAR:BEAT-BAR:BEAT (2:1-3:1)")
+    return a.strip(), b.strip()
+
 
 def _song_beats(song: Path, score: Score) -> npt.NDArray[np.float64]:
     """Beat times (s) of the song from its first sam on."""
@@ -116,4 +164,67 @@ def run_compose(args: argparse.Namespace) -> int:
         )
     save_choreography(out, chor, inputs=(args.score,))
     print(f"wrote {out} ({robot.name}: {report.summary()})")
+    return 0
+
+
+def _load_dance(path: Path) -> object:
+    from robodance.io import check_input_file
+
+    check_input_file(path, what="dance file")
+    if path.name.lower().endswith(".json"):
+        from robodance.robot.choreo import load_choreography
+
+        return load_choreography(path)
+    from robodance.pose.loaders import load_sequence
+
+    return load_sequence(path)
+
+
+def run_edit(args: argparse.Namespace) -> int:
+    from robodance.compose.edit import edit
+    from robodance.io import check_output_path
+    from robodance.pose.sequence import PoseSequence, save_poses
+    from robodance.robot.choreo import SUFFIXES, Choreography, save_choreography
+
+    if not args.ops:
+        raise UsageError("edit: give at least one edit (--cut, --keep, --concat, --loop, --mirror, --speed, "
+                         "--retime, --insert-at)")  # fmt: skip
+    is_chor = args.input.name.lower().endswith(".json")
+    others = [p for op, v in args.ops if op == "concat" for p in v]
+    others += [Path(v[1]) for op, v in args.ops if op == "insert_at"]
+    check_output_path(args.output, inputs=[args.input, *others], suffixes=SUFFIXES if is_chor else (".npz",))
+    if args.robot and not is_chor:
+        raise UsageError("--robot is for editing a choreography")
+    dance = _load_dance(args.input)
+    loaded = {p: _load_dance(p) for p in others}
+    ops: list[tuple[str, object]] = []
+    for op, v in args.ops:
+        if op in ("cut", "keep"):
+            ops.append((op, _span(v)))
+        elif op == "concat":
+            ops.append((op, [loaded[p] for p in v]))
+        elif op == "insert_at":
+            ops.append(("insert", (v[0], loaded[Path(v[1])])))
+        elif op == "mirror":
+            ops.append((op, None))
+        else:
+            ops.append((op, v))
+    robot = model = None
+    if isinstance(dance, Choreography):
+        from robodance.retarget import load_model
+        from robodance.robot.config import load_robot
+
+        robot = load_robot(args.robot or dance.robot)
+        if robot.name != dance.robot:
+            raise UsageError(f"{args.input}: choreography is for robot {dance.robot!r}, not {robot.name!r}")
+        model = load_model(robot)
+    assert isinstance(dance, PoseSequence | Choreography)
+    out, report = edit(dance, ops, blend=args.blend, robot=robot, model=model, bpm=args.bpm)
+    if isinstance(out, Choreography):
+        save_choreography(args.output, out, inputs=(args.input,))
+        summary = report.summary() if report is not None else "not checked"
+        print(f"wrote {args.output}: {out.num_frames} frames, {out.duration:.2f} s ({summary})")
+    else:
+        save_poses(args.output, out, inputs=(args.input,))
+        print(f"wrote {args.output}: {out.num_frames} frames, {out.duration:.2f} s")
     return 0

@@ -1,0 +1,122 @@
+"""In-betweening with the shipped model: does a 2-4 s in-between land on the target pose, smoothly?
+
+Goal (issue 15): over 100 random pairs of poses from the procedural corpus, an in-between of
+2-4 s lands within 0.05 torso lengths of the target (median keypoint error at the last frame,
+median over the pairs) with jerk no higher than the model's own free dance.
+
+For each pair: a corpus take (normalised) gives a prime (the 20 frames ending at a random frame)
+and a target (a random frame of another take); the length is uniform in 2-4 s. The in-between
+samples K = 8 roll-outs from the prime and keeps the best landing, then the min-jerk correction
+(:func:`robodance.generate.editing.inbetween`). The free dance is the model's roll-out from the
+same prime with the same seed and length, no target. Jerk is
+:func:`robodance.generate.metrics.jerk` (mean |d³x/dt³| of the feature joints, torso/s³).
+
+Run: ``nice -n 10 .venv/bin/python bench/bench_compose.py`` (about a minute on 2 cores).
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np
+from _common import verdict, write_section
+
+from robodance.generate.editing import continue_from, inbetween
+from robodance.generate.metrics import jerk
+from robodance.generate.runtime import Generator
+from robodance.pose.clean import normalize, resample
+from robodance.pose.corpus import synthesize
+
+PAIRS = 100
+CANDIDATES = 8
+GOAL_ERROR = 0.05
+
+
+def main() -> None:
+    gen = Generator.load()
+    takes = [resample(normalize(t), gen.fps) for t in synthesize(6.0, seed=15)]
+    rng = np.random.default_rng(15)
+    rows = []
+    t0 = time.perf_counter()
+    for k in range(PAIRS):
+        a, b = rng.choice(len(takes), 2, replace=len(takes) < 2)
+        src, dst = takes[a], takes[b]
+        i = int(rng.integers(20, src.num_frames))
+        prime = src.slice(i - 20, i)
+        target = dst.keypoints[int(rng.integers(dst.num_frames))]
+        seconds = float(rng.uniform(2.0, 4.0))
+        frames = round(seconds * gen.fps)
+        ib = inbetween(gen, prime, target, frames, seed=1000 + k, candidates=CANDIDATES)
+        free = continue_from(gen, prime, frames, seed=ib.seed)
+        rows.append(
+            {
+                "seconds": seconds,
+                "raw_error": ib.raw_error,
+                "error": ib.error,
+                "jerk": jerk(ib.poses.keypoints, gen.fps),
+                "free_jerk": jerk(free.keypoints, gen.fps),
+                "first_candidate_error": ib.errors[0],
+            }
+        )
+    elapsed = time.perf_counter() - t0
+    med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
+    mean = {k: statistics.fmean(r[k] for r in rows) for k in rows[0]}
+    ratio = [r["jerk"] / r["free_jerk"] for r in rows]
+    within = sum(r["error"] <= GOAL_ERROR for r in rows) / len(rows)
+    raw_within = sum(r["raw_error"] <= GOAL_ERROR for r in rows) / len(rows)
+    jerk_ok = mean["jerk"] <= mean["free_jerk"]
+    error_ok = med["error"] <= GOAL_ERROR
+    md = f"""
+In-betweening with the shipped model (`robodance.generate.editing.inbetween`), {PAIRS} random pairs
+of corpus poses (prime: 20 frames of one take; target: a frame of another), 2-4 s each, best of
+K = {CANDIDATES} roll-outs, then the min-jerk correction. Free dance: the same seed's roll-out from
+the same prime with no target. Errors in torso lengths (median over the model's keypoints at the
+last frame); jerk = mean |d³x/dt³|, torso/s³.
+
+| | median | mean |
+|---|---|---|
+| landing error, first roll-out alone | {med["first_candidate_error"]:.3f} | {mean["first_candidate_error"]:.3f} |
+| landing error, best of {CANDIDATES} (before correction) | {med["raw_error"]:.3f} | {mean["raw_error"]:.3f} |
+| landing error, after the correction | {med["error"]:.2g} | {mean["error"]:.2g} |
+| jerk of the in-between | {med["jerk"]:.1f} | {mean["jerk"]:.1f} |
+| jerk of the free dance | {med["free_jerk"]:.1f} | {mean["free_jerk"]:.1f} |
+| jerk ratio in-between / free (per pair) | {statistics.median(ratio):.3f} | {statistics.fmean(ratio):.3f} |
+
+Pairs landing within {GOAL_ERROR} torso: {within:.0%} after the correction, {raw_within:.0%} from the
+best roll-out alone; pairs with the in-between's jerk at or below its free dance's:
+{sum(x <= 1.0 for x in ratio)}/{PAIRS} (the worst ratio {max(ratio):.3f}).
+Time: {elapsed:.1f} s for {PAIRS} in-betweens ({elapsed / PAIRS * 1000:.0f} ms each, {CANDIDATES + 1} roll-outs).
+
+Goal (within {GOAL_ERROR} torso lengths, jerk no higher than the free dance): landing {verdict(error_ok)},
+jerk {verdict(jerk_ok)}. The landing is met by the correction blend, not by the model alone: the
+best of {CANDIDATES} unaided roll-outs lands {med["raw_error"]:.2f} torso lengths away (median).
+"""
+    write_section(
+        "compose",
+        "Compose: in-betweening",
+        md,
+        {
+            "pairs": PAIRS,
+            "candidates": CANDIDATES,
+            "median": med,
+            "mean": mean,
+            "jerk_ratio_median": statistics.median(ratio),
+            "jerk_ratio_max": max(ratio),
+            "within": within,
+            "raw_within": raw_within,
+            "seconds": elapsed,
+            "rows": rows,
+        },
+    )
+    print(md)
+
+
+if __name__ == "__main__":
+    main()
