@@ -51,6 +51,7 @@ def register(
     p.add_argument(
         "--music", type=Path, help="a song (WAV/MP3/OGG) to set the sections to (overrides the score's)"
     )
+    p.add_argument("--plot", type=Path, help="also draw the timeline (sections, beats, traces) as a PNG")
     p.set_defaults(func=run_compose)
 
     e = sub.add_parser(
@@ -128,6 +129,8 @@ def run_compose(args: argparse.Namespace) -> int:
     check_output_path(out, inputs=[args.score], suffixes=(".npz", *SUFFIXES))
     if args.robot and not is_chor:
         raise UsageError("--robot is for a choreography output (-o NAME.chor.json); a .npz holds poses")
+    if args.plot is not None:
+        check_output_path(args.plot, inputs=[args.score], suffixes=(".png",))
     score = load_score(args.score)
     song = args.music if args.music is not None else (score.resolve(score.song) if score.song else None)
     robot = None
@@ -149,6 +152,7 @@ def run_compose(args: argparse.Namespace) -> int:
 
         save_poses(out, comp.poses, inputs=(args.score,))
         print(f"wrote {out}")
+        _plot(args, comp, None)
         return 0
     from robodance.retarget import load_model
     from robodance.robot.choreo import save_choreography
@@ -164,7 +168,17 @@ def run_compose(args: argparse.Namespace) -> int:
         )
     save_choreography(out, chor, inputs=(args.score,))
     print(f"wrote {out} ({robot.name}: {report.summary()})")
+    _plot(args, comp, chor)
     return 0
+
+
+def _plot(args: argparse.Namespace, comp: object, chor: object) -> None:
+    if args.plot is None:
+        return
+    from robodance.compose.plot import plot_timeline
+
+    plot_timeline(comp, args.plot, chor=chor)  # type: ignore[arg-type]
+    print(f"wrote {args.plot}")
 
 
 def _load_dance(path: Path) -> object:

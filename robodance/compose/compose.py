@@ -358,7 +358,7 @@ def compose(score: Score, *, song_beats: F64 | None = None) -> Composition:
         kp = np.concatenate([np.repeat(kp[:1], lead, axis=0), kp])
     spans = []
     if lead > 0:
-        spans.append(SectionSpan(0, "lead-in", "lead-in", None, -1, 0, 0, lead, 0.0, lead / score.fps, {}))
+        spans.append(SectionSpan(0, "lead-in", "lead-in", None, 0, 0, 0, lead, 0.0, lead / score.fps, {}))
     for sl, (a, b), info in zip(slots, ranges, infos, strict=True):
         s = sl.section
         spans.append(SectionSpan(s.index, s.name, s.kind, s.adavu, sl.start_beat, sl.start_beat + sl.beats,

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from robodance.compose import compose, parse_score
-from robodance.compose.edit import concat, cut, dance_of, edit, finish, keep, loop, mirror, parse_time, speed
+from robodance.compose.edit import cut, dance_of, edit, finish, keep, loop, mirror, parse_time, speed
 from robodance.errors import UsageError
 from robodance.pose.sequence import load_poses
 from robodance.robot.choreo import Choreography, load_choreography
@@ -138,7 +138,7 @@ def test_edit_cli_round_trip_and_errors(tmp_path: Path, cli, piece) -> None:  # 
     src = tmp_path / "p.npz"
     save_poses(src, piece)
     out = tmp_path / "e.npz"
-    code, text, err = cli("edit", src, "-o", out, "--cut", "1:2", "--loop", "2", "--mirror")
+    code, _, err = cli("edit", src, "-o", out, "--cut", "1:2", "--loop", "2", "--mirror")
     assert code == 0, err
     p = load_poses(out)
     assert p.num_frames == 2 * (180 - 30)
@@ -159,7 +159,7 @@ def test_a_composed_choreography_edited_by_bars_passes_check(tmp_path: Path, cli
     chor = tmp_path / "p.chor.json"
     assert cli("compose", score, "-o", chor)[0] == 0
     out = tmp_path / "e.chor.json"
-    code, text, err = cli("edit", chor, "-o", out, "--keep", "1:1-2:1", "--retime", "90", "--concat", chor)
+    code, _, err = cli("edit", chor, "-o", out, "--keep", "1:1-2:1", "--retime", "90", "--concat", chor)
     assert code == 0, err
     c = load_choreography(out)
     assert c.metadata["compose"]["tempo"] == 90
