@@ -6,9 +6,10 @@ median over the pairs) with jerk no higher than the model's own free dance.
 
 For each pair: a corpus take (normalised) gives a prime (the 20 frames ending at a random frame)
 and a target (a random frame of another take); the length is uniform in 2-4 s. The in-between
-samples K = 8 roll-outs from the prime and keeps the best landing, then the min-jerk correction
-(:func:`robodance.generate.editing.inbetween`). The free dance is the model's roll-out from the
-same prime with the same seed and length, no target. Jerk is
+samples K = 8 roll-outs from the prime, corrects each with the min-jerk ramp and keeps the best
+landing among those no jerkier than the roll-outs' mean (:func:`robodance.generate.editing.inbetween`).
+The free dance is the model's roll-outs from the same prime and length with no target: the K
+candidates' mean, and an independent roll-out (another seed). Jerk is
 :func:`robodance.generate.metrics.jerk` (mean |d³x/dt³| of the feature joints, torso/s³).
 
 Run: ``nice -n 10 .venv/bin/python bench/bench_compose.py`` (about a minute on 2 cores).
@@ -54,14 +55,16 @@ def main() -> None:
         seconds = float(rng.uniform(2.0, 4.0))
         frames = round(seconds * gen.fps)
         ib = inbetween(gen, prime, target, frames, seed=1000 + k, candidates=CANDIDATES)
-        free = continue_from(gen, prime, frames, seed=ib.seed)
+        free = continue_from(gen, prime, frames, seed=50_000 + k)
         rows.append(
             {
                 "seconds": seconds,
                 "raw_error": ib.raw_error,
+                "best_raw_error": min(ib.errors),
                 "error": ib.error,
-                "jerk": jerk(ib.poses.keypoints, gen.fps),
-                "free_jerk": jerk(free.keypoints, gen.fps),
+                "jerk": ib.jerk,
+                "free_jerk": ib.free_jerk,
+                "other_free_jerk": jerk(free.keypoints, gen.fps),
                 "first_candidate_error": ib.errors[0],
             }
         )
@@ -71,32 +74,35 @@ def main() -> None:
     ratio = [r["jerk"] / r["free_jerk"] for r in rows]
     within = sum(r["error"] <= GOAL_ERROR for r in rows) / len(rows)
     raw_within = sum(r["raw_error"] <= GOAL_ERROR for r in rows) / len(rows)
-    jerk_ok = mean["jerk"] <= mean["free_jerk"]
+    jerk_ok = mean["jerk"] <= mean["free_jerk"] and mean["jerk"] <= mean["other_free_jerk"]
     error_ok = med["error"] <= GOAL_ERROR
     md = f"""
 In-betweening with the shipped model (`robodance.generate.editing.inbetween`), {PAIRS} random pairs
-of corpus poses (prime: 20 frames of one take; target: a frame of another), 2-4 s each, best of
-K = {CANDIDATES} roll-outs, then the min-jerk correction. Free dance: the same seed's roll-out from
-the same prime with no target. Errors in torso lengths (median over the model's keypoints at the
-last frame); jerk = mean |d³x/dt³|, torso/s³.
+of corpus poses (prime: 20 frames of one take; target: a frame of another), 2-4 s each, K =
+{CANDIDATES} roll-outs, each corrected by the min-jerk ramp; kept: the best landing among those no
+jerkier than the roll-outs' mean. Free dance: the K roll-outs' mean jerk, and an independent
+roll-out from the same prime (another seed). Errors in torso lengths (median over the model's
+keypoints at the last frame); jerk = mean |d³x/dt³|, torso/s³.
 
 | | median | mean |
 |---|---|---|
 | landing error, first roll-out alone | {med["first_candidate_error"]:.3f} | {mean["first_candidate_error"]:.3f} |
-| landing error, best of {CANDIDATES} (before correction) | {med["raw_error"]:.3f} | {mean["raw_error"]:.3f} |
+| landing error, best of {CANDIDATES} roll-outs | {med["best_raw_error"]:.3f} | {mean["best_raw_error"]:.3f} |
+| landing error of the kept roll-out, before the correction | {med["raw_error"]:.3f} | {mean["raw_error"]:.3f} |
 | landing error, after the correction | {med["error"]:.2g} | {mean["error"]:.2g} |
 | jerk of the in-between | {med["jerk"]:.1f} | {mean["jerk"]:.1f} |
-| jerk of the free dance | {med["free_jerk"]:.1f} | {mean["free_jerk"]:.1f} |
-| jerk ratio in-between / free (per pair) | {statistics.median(ratio):.3f} | {statistics.fmean(ratio):.3f} |
+| jerk of the free dance (mean of the {CANDIDATES} roll-outs) | {med["free_jerk"]:.1f} | {mean["free_jerk"]:.1f} |
+| jerk of an independent free roll-out | {med["other_free_jerk"]:.1f} | {mean["other_free_jerk"]:.1f} |
+| jerk ratio in-between / free dance (per pair) | {statistics.median(ratio):.3f} | {statistics.fmean(ratio):.3f} |
 
 Pairs landing within {GOAL_ERROR} torso: {within:.0%} after the correction, {raw_within:.0%} from the
-best roll-out alone; pairs with the in-between's jerk at or below its free dance's:
+kept roll-out alone; pairs whose in-between is no jerkier than their free dance:
 {sum(x <= 1.0 for x in ratio)}/{PAIRS} (the worst ratio {max(ratio):.3f}).
 Time: {elapsed:.1f} s for {PAIRS} in-betweens ({elapsed / PAIRS * 1000:.0f} ms each, {CANDIDATES + 1} roll-outs).
 
 Goal (within {GOAL_ERROR} torso lengths, jerk no higher than the free dance): landing {verdict(error_ok)},
 jerk {verdict(jerk_ok)}. The landing is met by the correction blend, not by the model alone: the
-best of {CANDIDATES} unaided roll-outs lands {med["raw_error"]:.2f} torso lengths away (median).
+best of {CANDIDATES} unaided roll-outs lands {med["best_raw_error"]:.2f} torso lengths away (median).
 """
     write_section(
         "compose",

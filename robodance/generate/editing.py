@@ -2,12 +2,15 @@
 
 * :func:`continue_from`: more dance after any clip (the clip primes the model's state).
 * :func:`inbetween`: dance from a clip to a target pose over N frames: ``candidates`` roll-outs
-  of the model from the clip (seeds ``seed, seed + 1, ...``); the one whose last frame lands
-  nearest the target is kept, then a *correction blend* carries the remaining error in along a
-  minimum-jerk ramp over the whole in-between (zero velocity and acceleration at both ends of the
-  ramp, so the start stays continuous with the clip and the correction adds the least jerk a
-  smooth ramp can). The result lands on the target exactly; :class:`InBetween` reports the
-  chosen roll-out's own landing error too (what the model did unaided).
+  of the model from the clip (seeds ``seed, seed + 1, ...``), each then given a *correction
+  blend* that carries its remaining landing error in along a minimum-jerk ramp over the whole
+  in-between (zero velocity and acceleration at both ends of the ramp, so the start stays
+  continuous with the clip and the correction adds the least jerk a smooth ramp can). The
+  roll-outs are the model's free dance from this clip, so their mean jerk is the free dance's:
+  the kept candidate is the one landing nearest the target among those whose corrected jerk is
+  at most that mean (the least jerky one if none is). The result lands on the target exactly;
+  :class:`InBetween` reports the kept roll-out's own landing error too (what the model did
+  unaided) and the free dance's jerk.
 * ``hold``: keypoints held fixed (e.g. the head) while the rest is generated: passed through to
   :meth:`~robodance.generate.runtime.Generator.generate`, which feeds them to the model at every
   step.
@@ -73,6 +76,8 @@ class InBetween:
         error: Landing error after it (0 up to float rounding).
         errors: Every candidate's landing error, in seed order.
         seed: The chosen candidate's seed.
+        jerk: Jerk of the in-between (:func:`~robodance.generate.metrics.jerk`, torso/s³).
+        free_jerk: Mean jerk of the candidates before correction (the model's free dance).
     """
 
     poses: PoseSequence
@@ -80,6 +85,8 @@ class InBetween:
     error: float
     errors: tuple[float, ...]
     seed: int
+    jerk: float
+    free_jerk: float
 
 
 def inbetween(gen: Generator, clip: PoseSequence, target: F32, frames: int, *, seed: int,
@@ -97,26 +104,36 @@ def inbetween(gen: Generator, clip: PoseSequence, target: F32, frames: int, *, s
     target = np.asarray(target, dtype=np.float32)
     if target.shape != (18, 3):
         raise UsageError(f"target must be one (18, 3) pose, got shape {target.shape}")
+    from robodance.generate.metrics import jerk
+
     joints = [j for j in gen.codec.joints if j not in hold] or list(gen.codec.joints)
-    best: PoseSequence | None = None
-    errors: list[float] = []
-    best_seed = seed
+    ramp = min_jerk(np.arange(1, frames + 1) / frames)
+    free: list[float] = []
+    corrected: list[tuple[float, float, PoseSequence, F32]] = []  # (error, jerk, roll-out, corrected kp)
     for k in range(candidates):
         cand = continue_from(
             gen, clip, frames, seed=seed + k, temperature=temperature, beats=beats, hold=hold
         )
-        err = landing_error(cand.keypoints[-1], target, joints)
-        errors.append(err)
-        if best is None or err < min(errors[:-1]):
-            best, best_seed = cand, seed + k
-    assert best is not None
-    kp = best.keypoints.copy()
-    both = (kp[-1, :, 2] > 0) & (target[:, 2] > 0)
-    both[list(hold)] = False
-    residual = np.where(both[:, None], target[:, :2] - kp[-1, :, :2], 0.0)
-    ramp = min_jerk(np.arange(1, frames + 1) / frames)
-    kp[..., :2] += (ramp[:, None, None] * residual[None]).astype(np.float32)
+        kp = cand.keypoints.copy()
+        both = (kp[-1, :, 2] > 0) & (target[:, 2] > 0)
+        both[list(hold)] = False
+        residual = np.where(both[:, None], target[:, :2] - kp[-1, :, :2], 0.0)
+        kp[..., :2] += (ramp[:, None, None] * residual[None]).astype(np.float32)
+        free.append(jerk(cand.keypoints, gen.fps))
+        corrected.append((landing_error(cand.keypoints[-1], target, joints), jerk(kp, gen.fps), cand, kp))
+    free_jerk = float(np.mean(free))
+    smooth = [i for i, c in enumerate(corrected) if c[1] <= free_jerk]
+    pick = (
+        min(smooth, key=lambda i: corrected[i][0])
+        if smooth
+        else min(range(candidates), key=lambda i: corrected[i][1])
+    )
+    raw_error, jerk_kept, best, kp = corrected[pick]
+    errors = [c[0] for c in corrected]
+    best_seed = seed + pick
     out = best.with_(keypoints=kp, metadata={**best.metadata, "inbetween": {
         "frames": frames, "candidates": candidates, "seed": best_seed,
-        "raw_error": round(min(errors), 5)}})  # fmt: skip
-    return InBetween(out, min(errors), landing_error(kp[-1], target, joints), tuple(errors), best_seed)
+        "raw_error": round(raw_error, 5), "jerk": round(jerk_kept, 4), "free_jerk": round(free_jerk, 4)}})  # fmt: skip
+    return InBetween(
+        out, raw_error, landing_error(kp[-1], target, joints), tuple(errors), best_seed, jerk_kept, free_jerk
+    )

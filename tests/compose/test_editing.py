@@ -23,14 +23,18 @@ def _prime(name: str = "natyarambhe") -> PoseSequence:
     return PoseSequence(keypoints=render_pose(d, name, 20, torso_unit(d)), fps=30.0, frame="normalized")
 
 
-def test_inbetween_lands_on_the_target_and_keeps_the_best_candidate(gen: Generator) -> None:
+def test_inbetween_lands_on_the_target_no_jerkier_than_the_free_dance(gen: Generator) -> None:
     d = score_dancer(0)
     target = render_pose(d, "overhead", 1, torso_unit(d))[0]
-    ib = inbetween(gen, _prime(), target, 75, seed=4, candidates=3)
+    ib = inbetween(gen, _prime(), target, 75, seed=4, candidates=4)
     assert ib.poses.num_frames == 75
-    assert len(ib.errors) == 3 and ib.raw_error == min(ib.errors)
-    assert ib.seed == 4 + int(np.argmin(ib.errors))
+    assert len(ib.errors) == 4 and ib.raw_error in ib.errors
+    assert ib.seed == 4 + ib.errors.index(ib.raw_error)
     assert ib.error < 1e-4 < ib.raw_error
+    assert ib.jerk == pytest.approx(jerk(ib.poses.keypoints, 30.0), rel=1e-6)
+    frees = [jerk(continue_from(gen, _prime(), 75, seed=4 + k).keypoints, 30.0) for k in range(4)]
+    assert ib.free_jerk == pytest.approx(float(np.mean(frees)), rel=1e-6)
+    assert ib.jerk <= ib.free_jerk
     # The chosen candidate is the free roll-out of its seed, corrected: the same first frame.
     free = continue_from(gen, _prime(), 75, seed=ib.seed)
     assert np.allclose(ib.poses.keypoints[0, :, :2], free.keypoints[0, :, :2], atol=1e-3)
