@@ -4,7 +4,8 @@ A library a program (or the studio's web server) calls with plain data:
 
 * :func:`load_score` / :func:`parse_score`: a ``*.score.toml`` file (or its TOML as a dict) ->
   a frozen, versioned :class:`Score`; every mistake is one line naming the file, the section and
-  the problem (:class:`~robodance.errors.FormatError`).
+  the problem (:class:`~robodance.errors.FormatError`). :func:`score_to_doc` / :func:`dump_score`
+  write one back (``parse_score(score_to_doc(s)) == s``).
 * :func:`compose`: a :class:`Score` -> a :class:`Composition` (labelled ``"normalized"`` poses
   and the section spans); :func:`to_choreography` retargets it to a robot.
 * :mod:`robodance.compose.edit`: cut, keep, concatenate, loop, mirror, speed, retime, insert and
@@ -27,9 +28,11 @@ from robodance.compose.score import (
     Position,
     Score,
     Section,
+    dump_score,
     load_score,
     parse_position,
     parse_score,
+    score_to_doc,
 )
 
 __all__ = [
@@ -46,8 +49,10 @@ __all__ = [
     "Section",
     "SectionSpan",
     "compose",
+    "dump_score",
     "load_score",
     "parse_position",
     "parse_score",
+    "score_to_doc",
     "to_choreography",
 ]

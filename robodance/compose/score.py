@@ -38,9 +38,11 @@ __all__ = [
     "Position",
     "Score",
     "Section",
+    "dump_score",
     "load_score",
     "parse_position",
     "parse_score",
+    "score_to_doc",
 ]
 
 FORMAT: Final[str] = "robodance.score"
@@ -520,3 +522,81 @@ def load_score(path: PathLike) -> Score:
     except tomllib.TOMLDecodeError as e:
         raise FormatError(f"{p}: not valid TOML: {e}") from None
     return parse_score(doc, path=p)
+
+
+# -- writing ----------------------------------------------------------------------------------
+
+
+def score_to_doc(score: Score) -> dict[str, Any]:
+    """The score as a TOML-ready document (what :func:`parse_score` reads back to an equal
+    :class:`Score`): defaults are left out, lengths are written as ``beats`` or ``seconds``."""
+    doc: dict[str, Any] = {"format": FORMAT, "version": score.version, "title": score.title}
+    if score.tempo is not None:
+        doc["tempo"] = score.tempo
+    if score.song is not None:
+        doc["song"] = str(score.song)
+    doc["thala"] = score.thala.name
+    for key, default in (("fps", 30.0), ("dancer", 0), ("seed", 0), ("blend", 1.0)):
+        if getattr(score, key) != default:
+            doc[key] = getattr(score, key)
+    sections = []
+    for s in score.sections:
+        t: dict[str, Any] = {"name": s.name}
+        part = s.part
+        if isinstance(part, AdavuPart):
+            t["adavu"] = part.adavu
+            for key, default in (
+                ("variant", 0),
+                ("laya", 1),
+                ("side", "both"),
+                ("mirror", False),
+                ("amplitude", 1.0),
+            ):
+                if getattr(part, key) != default:
+                    t[key] = getattr(part, key)
+        elif isinstance(part, GeneratePart):
+            g: dict[str, Any] = {"seed": part.seed}
+            if part.model is not None:
+                g["model"] = str(part.model)
+            if part.temperature != 1.0:
+                g["temperature"] = part.temperature
+            if part.end is not None:
+                g["end"] = part.end
+            if part.candidates != 8:
+                g["candidates"] = part.candidates
+            if part.hold:
+                g["hold"] = list(part.hold)
+            t["generate"] = g
+        elif isinstance(part, ClipPart):
+            c: dict[str, Any] = {"file": str(part.file)}
+            if part.start is not None:
+                c["from"] = part.start
+            if part.stop is not None:
+                c["to"] = part.stop
+            if part.speed != 1.0:
+                c["speed"] = part.speed
+            if part.mirror:
+                c["mirror"] = True
+            t["clip"] = c
+        elif s.kind == "pose":
+            t["pose"] = part.pose
+        else:
+            t[s.kind] = True
+        if s.beats is not None:
+            t["beats"] = s.beats
+        elif s.seconds is not None:
+            t["seconds"] = s.seconds
+        if s.at is not None:
+            t["at"] = str(s.at)
+        if s.blend is not None:
+            t["blend"] = s.blend
+        sections.append(t)
+    doc["section"] = sections
+    return doc
+
+
+def dump_score(score: Score) -> str:
+    """The score as ``*.score.toml`` text."""
+    import tomlkit
+
+    return tomlkit.dumps(score_to_doc(score))

@@ -75,7 +75,8 @@ def test_edits_refuse_what_makes_no_sense(piece) -> None:  # type: ignore[no-unt
 
 
 def _random_dance(robot_name: str, seed: int, frames: int) -> Choreography:
-    """A smooth random dance inside the robot's limits, made feasible by the tracker."""
+    """A smooth random dance inside the robot's limits, made feasible by the tracker. It starts at
+    home: the tracker takes the first frame as it is, so that frame must be free of collisions."""
     from robodance.retarget import load_model
 
     robot = load_robot(robot_name)
@@ -83,6 +84,7 @@ def _random_dance(robot_name: str, seed: int, frames: int) -> Choreography:
     lo, hi = robot.lower, robot.upper
     mid, span = (lo + hi) / 2, (hi - lo) / 2
     keys = mid + 0.6 * span * rng.uniform(-1, 1, (6, robot.num_joints))
+    keys[0] = robot.home
     t = np.linspace(0, 5, frames)
     q = np.stack([np.interp(t, np.linspace(0, 5, 6), keys[:, j]) for j in range(robot.num_joints)], -1)
     chor = Choreography(robot.name, robot.joint_names, q, 30.0)

@@ -6,10 +6,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from robodance.compose import AdavuPart, GeneratePart, HoldPart, load_score, parse_position
 from robodance.errors import FormatError, UsageError
 from robodance.music.thala import get_thala
+from robodance.pose.corpus.adavus import FAMILIES
 from robodance.pose.sequence import PoseSequence, save_poses
 from tests.compose.conftest import write_score
 from tests.conftest import assert_one_line_error
@@ -134,3 +137,64 @@ def test_not_toml_is_one_line(tmp_path: Path) -> None:
     path.write_text("[[section]\nadavu = ", encoding="utf-8")
     with pytest.raises(FormatError, match="not valid TOML"):
         load_score(path)
+
+
+_adavu = st.sampled_from([f.name for f in FAMILIES]).flatmap(
+    lambda name: st.fixed_dictionaries(
+        {"adavu": st.just(name)},
+        optional={
+            "variant": st.integers(0, {f.name: f.variations for f in FAMILIES}[name] - 1),
+            "laya": st.sampled_from([1, 2, 3]),
+            "side": st.sampled_from(["both", "left", "right"]),
+            "mirror": st.booleans(),
+            "amplitude": st.floats(0.0, 2.0),
+        },
+    )
+)
+_generate = st.fixed_dictionaries(
+    {},
+    optional={
+        "seed": st.integers(0, 1000),
+        "temperature": st.floats(0.1, 3.0),
+        "end": st.sampled_from(["natyarambhe", "samapada", "overhead"]),
+        "candidates": st.integers(1, 16),
+        "hold": st.lists(st.sampled_from(["nose", "neck", "r_wrist"]), max_size=2, unique=True),
+    },
+).map(lambda g: {"generate": g})
+_clip = st.fixed_dictionaries(
+    {"file": st.just("take.npz")}, optional={"from": st.floats(0.0, 1.0), "speed": st.floats(0.2, 3.0)}
+).map(lambda c: {"clip": c})
+_pose = st.sampled_from(["natyarambhe", "chest", "samapada"]).map(lambda p: {"pose": p})
+_section = st.tuples(
+    st.one_of(_adavu, _generate, _clip, _pose, st.just({"rest": True})),
+    st.one_of(st.builds(lambda b: {"beats": b}, st.integers(1, 64)), st.builds(lambda c: {"cycles": c}, st.integers(1, 4)),
+              st.builds(lambda s: {"seconds": s}, st.floats(0.5, 30.0))),
+    st.fixed_dictionaries({}, optional={"name": st.text("abc xyz", min_size=1, max_size=8).filter(str.strip),
+                                        "blend": st.floats(0.0, 4.0)}),
+).map(lambda t: {**t[0], **t[1], **t[2]})  # fmt: skip
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    sections=st.lists(_section, min_size=1, max_size=5),
+    tempo=st.floats(40, 200),
+    thala=st.sampled_from(["adi", "rupaka", "khanda_chapu"]),
+)
+def test_a_score_written_back_reads_the_same(
+    sections: list[dict[str, object]], tempo: float, thala: str
+) -> None:
+    import tomllib
+
+    from robodance.compose import dump_score, parse_score, score_to_doc
+
+    first = {"adavu": "tatta", "cycles": 1}  # a hold or generate.hold needs a section before it
+    doc = {
+        "format": "robodance.score",
+        "version": "1.0",
+        "tempo": tempo,
+        "thala": thala,
+        "section": [first, *sections],
+    }
+    score = parse_score(doc, path="x.score.toml")
+    assert parse_score(score_to_doc(score), path="x.score.toml") == score
+    assert parse_score(tomllib.loads(dump_score(score)), path="x.score.toml") == score
