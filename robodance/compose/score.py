@@ -536,7 +536,8 @@ def score_to_doc(score: Score) -> dict[str, Any]:
     if score.song is not None:
         doc["song"] = str(score.song)
     doc["thala"] = score.thala.name
-    for key, default in (("fps", 30.0), ("dancer", 0), ("seed", 0), ("blend", 1.0)):
+    top: tuple[tuple[str, object], ...] = (("fps", 30.0), ("dancer", 0), ("seed", 0), ("blend", 1.0))
+    for key, default in top:
         if getattr(score, key) != default:
             doc[key] = getattr(score, key)
     sections = []
@@ -545,13 +546,14 @@ def score_to_doc(score: Score) -> dict[str, Any]:
         part = s.part
         if isinstance(part, AdavuPart):
             t["adavu"] = part.adavu
-            for key, default in (
+            fields: tuple[tuple[str, object], ...] = (
                 ("variant", 0),
                 ("laya", 1),
                 ("side", "both"),
                 ("mirror", False),
                 ("amplitude", 1.0),
-            ):
+            )
+            for key, default in fields:
                 if getattr(part, key) != default:
                     t[key] = getattr(part, key)
         elif isinstance(part, GeneratePart):
