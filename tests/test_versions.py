@@ -74,6 +74,15 @@ def _checkpoint(tmp: Path, header: dict[str, Any]) -> None:
     load_checkpoint(tmp / "ck.pt")
 
 
+def _score(tmp: Path, header: dict[str, Any]) -> None:
+    from robodance.compose import load_score
+
+    lines = [f'{k} = "{v}"' for k, v in header.items()]
+    body = '\n[[section]]\nadavu = "tatta"\ncycles = 1\n'
+    (tmp / "s.score.toml").write_text('format = "robodance.score"\ntempo = 80\n' + "\n".join(lines) + body)
+    load_score(tmp / "s.score.toml")
+
+
 #: format -> (reader of a file with the given header fields, what the message calls it, the file, error)
 READERS: dict[str, tuple[Callable[[Path, dict[str, Any]], None], str, str, type[RobodanceError]]] = {
     "poses": (_poses, "pose format", "p.npz", FormatError),
@@ -82,6 +91,7 @@ READERS: dict[str, tuple[Callable[[Path, dict[str, Any]], None], str, str, type[
     "corpus": (_corpus, "corpus index", "c/index.json", FormatError),
     "model": (_model, "model format", "m.onnx", ModelError),
     "checkpoint": (_checkpoint, "checkpoint", "ck.pt", ModelError),
+    "score": (_score, "score", "s.score.toml", FormatError),
 }
 
 

@@ -22,6 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robodance.errors import FormatError
+from robodance.io import check_version
 from robodance.pose.corpus.adavus import ADAVU_NAMES, REST
 
 if TYPE_CHECKING:
@@ -128,11 +129,7 @@ def labels_of(chor: Choreography) -> tuple[Labels, dict[str, list[str]]]:
         return {}, {}
     if not isinstance(doc, dict) or doc.get("format") != LABELS_FORMAT:
         raise FormatError(f"metadata.labels is not {LABELS_FORMAT!r}")
-    version = str(doc.get("version", ""))
-    if version.split(".")[0] != LABELS_VERSION.split(".")[0]:
-        raise FormatError(
-            f"labels version {version or 'missing'} is not supported (this robodance reads 1.x)"
-        )
+    check_version(doc, LABELS_VERSION, what="labels", where="metadata.labels")
     out: Labels = {}
     for k in ("section", "adavu", "beat", "cycle_beat"):
         if k in doc:

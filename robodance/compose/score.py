@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Final, Literal
 
 from robodance.errors import FormatError, UsageError
-from robodance.io import PathLike, check_input_file
+from robodance.io import PathLike, check_input_file, check_version
 from robodance.music.thala import Thala, get_thala
 from robodance.pose.corpus.adavus import ARM_POSES, FAMILIES, FAMILY_NAMES, REST
 
@@ -462,13 +462,7 @@ def parse_score(doc: Mapping[str, Any], *, path: PathLike | None = None) -> Scor
     fmt = doc.get("format")
     if fmt != FORMAT:
         raise ctx.error(f"not a robodance score (format {fmt!r}; expected format = {FORMAT!r})")
-    version = doc.get("version")
-    if not isinstance(version, str) or not version:
-        raise ctx.error(f'missing version (this robodance writes version = "{VERSION}")')
-    if version.split(".")[0] != VERSION.split(".")[0]:
-        raise ctx.error(
-            f"score version {version} is not supported (this robodance reads {VERSION.split('.')[0]}.x)"
-        )
+    version = check_version(doc, VERSION, what="score", where=where)
     _keys(doc, _TOP_KEYS, ctx, "the score")
     try:
         thala = get_thala(_str(doc.get("thala", "adi"), "thala", ctx))

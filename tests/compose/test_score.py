@@ -161,12 +161,12 @@ _generate = st.fixed_dictionaries(
         "hold": st.lists(st.sampled_from(["nose", "neck", "r_wrist"]), max_size=2, unique=True),
     },
 ).map(lambda g: {"generate": g})
-_clip = st.fixed_dictionaries(
+_clip_part = st.fixed_dictionaries(
     {"file": st.just("take.npz")}, optional={"from": st.floats(0.0, 1.0), "speed": st.floats(0.2, 3.0)}
 ).map(lambda c: {"clip": c})
 _pose = st.sampled_from(["natyarambhe", "chest", "samapada"]).map(lambda p: {"pose": p})
 _section = st.tuples(
-    st.one_of(_adavu, _generate, _clip, _pose, st.just({"rest": True})),
+    st.one_of(_adavu, _generate, _clip_part, _pose, st.just({"rest": True})),
     st.one_of(st.builds(lambda b: {"beats": b}, st.integers(1, 64)), st.builds(lambda c: {"cycles": c}, st.integers(1, 4)),
               st.builds(lambda s: {"seconds": s}, st.floats(0.5, 30.0))),
     st.fixed_dictionaries({}, optional={"name": st.text("abc xyz", min_size=1, max_size=8).filter(str.strip),
