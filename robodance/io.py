@@ -3,7 +3,8 @@
 Every writer in robodance goes through :func:`atomic_output` (a file) or :func:`atomic_dir` (a
 folder): the data goes to a temporary sibling first and is moved into place with
 :func:`os.replace` only when the writer finished without an exception, so a failed run never
-leaves a partial output behind.
+leaves a partial output behind. A run killed outright (``kill -9``) cannot tidy up; the next
+write to the same place removes what it left (:func:`clean_stale_temporaries`).
 
 This module imports nothing else from robodance but :mod:`robodance.errors`.
 """
@@ -15,6 +16,7 @@ import json
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -27,6 +29,7 @@ __all__ = [
     "check_input_file",
     "check_output_path",
     "check_version",
+    "clean_stale_temporaries",
     "read_json",
     "write_json",
     "write_text",
@@ -126,6 +129,71 @@ def check_output_path(
     return p
 
 
+#: A temporary of unknown owner (no pid in its name) older than this is stale, s.
+_STALE_AGE = 3600.0
+
+
+def _tmp_prefix(name: str) -> str:
+    """Prefix of the temporaries of output ``name``: ``.NAME.tmp-<pid>-`` (the pid says whose)."""
+    return f".{name}.tmp-{os.getpid()}-"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's live process
+    return True
+
+
+def clean_stale_temporaries(target: PathLike) -> list[Path]:
+    """Remove the hidden temporaries (``.NAME.tmp-*``, ``.NAME.old-*``) that an earlier write
+    of ``target`` left behind when it was killed (``kill -9``, power loss) before it could tidy up.
+
+    A temporary is stale when the process named in it is gone, or, for one without a pid (older
+    versions), when it is over an hour old. A live writer's temporaries are left alone. Returns
+    what was removed; failures to remove are ignored (the next write tries again).
+    """
+    t = Path(target)
+    parent = t.parent if str(t.parent) else Path(".")
+    removed: list[Path] = []
+    try:
+        entries = list(os.scandir(parent))
+    except OSError:
+        return removed
+    for kind in ("tmp", "old"):
+        prefix = f".{t.name}.{kind}-"
+        for entry in entries:
+            if not entry.name.startswith(prefix):
+                continue
+            head = entry.name[len(prefix) :].split("-", 1)[0]
+            if kind == "old":
+                head = head.split(".", 1)[0]
+            pid = int(head) if head.isdigit() else None
+            if pid is not None:
+                if pid == os.getpid() or _pid_alive(pid):
+                    continue
+            else:
+                try:
+                    age = time.time() - entry.stat(follow_symlinks=False).st_mtime
+                except OSError:
+                    continue
+                if age < _STALE_AGE:
+                    continue
+            path = Path(entry.path)
+            try:
+                if entry.is_dir(follow_symlinks=False):
+                    shutil.rmtree(path)
+                else:
+                    path.unlink()
+            except OSError:
+                continue
+            removed.append(path)
+    return removed
+
+
 @contextlib.contextmanager
 def atomic_output(path: PathLike, *, inputs: Sequence[PathLike] = ()) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; move it onto ``path`` if the block succeeds.
@@ -135,9 +203,10 @@ def atomic_output(path: PathLike, *, inputs: Sequence[PathLike] = ()) -> Iterato
     removed and ``path`` is left as it was.
     """
     target = check_output_path(path, inputs=inputs)
+    clean_stale_temporaries(target)
     try:
         fd, tmp_name = tempfile.mkstemp(
-            prefix=f".{target.name}.tmp-", suffix=target.suffix, dir=target.parent or "."
+            prefix=_tmp_prefix(target.name), suffix=target.suffix, dir=target.parent or "."
         )
     except OSError as e:  # e.g. /proc or /sys: "writable" by access() yet refusing new files
         raise OutputError(f"{target}: cannot create a file in {target.parent} ({e.strerror})") from e
@@ -169,7 +238,8 @@ def atomic_dir(path: PathLike, *, inputs: Sequence[PathLike] = ()) -> Iterator[P
     check_output_path(target, inputs=inputs, allow_dir=True)
     if target.exists() and not target.is_dir():
         raise OutputError(f"{target}: exists and is not a folder")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent or "."))
+    clean_stale_temporaries(target)
+    tmp = Path(tempfile.mkdtemp(prefix=_tmp_prefix(target.name), dir=target.parent or "."))
     try:
         yield tmp
         os.chmod(tmp, 0o755)

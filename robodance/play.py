@@ -20,10 +20,12 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
+import re
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from types import FrameType
 from typing import Protocol
@@ -38,7 +40,17 @@ from robodance.robot.config import RobotConfig
 from robodance.robot.safety import CommandLimiter, check_start, clamp, plan_ramp
 from robodance.telemetry import Telemetry
 
-__all__ = ["Clock", "NullClock", "PlayReport", "WallClock", "play"]
+__all__ = [
+    "Clock",
+    "NullClock",
+    "PlayReport",
+    "WallClock",
+    "exit_status",
+    "play",
+    "session_signals",
+    "shielded",
+    "summarize_errors",
+]
 
 log = logging.getLogger(__name__)
 F64 = npt.NDArray[np.float64]
@@ -101,6 +113,104 @@ class PlayReport:
     tracking_rms: F64  # (J,) rad
 
 
+_SERVO_ERROR = re.compile(r"servo (\d+) \(([^)]*)\): (.+)")
+
+
+def summarize_errors(errors: Sequence[str]) -> str:
+    """One short clause for the hardware errors of one state read.
+
+    ``"servo N (name): what"`` lines that share ``what`` on three or more servos become
+    ``"what on servos 1, 2, 3, ..."`` (a low supply latches the same error on every servo;
+    naming each with its joint would bury the one fact). Fewer, or other texts, are kept.
+    """
+    groups: dict[str, list[int]] = {}
+    others: list[str] = []
+    order: list[str] = []
+    for e in errors:
+        m = _SERVO_ERROR.fullmatch(e)
+        if m is None:
+            others.append(e)
+            continue
+        if m[3] not in groups:
+            order.append(m[3])
+        groups.setdefault(m[3], []).append(int(m[1]))
+    parts: list[str] = []
+    for what in order:
+        ids = groups[what]
+        if len(ids) >= 3:
+            parts.append(f"{what} on servos {', '.join(map(str, sorted(ids)))}")
+        else:
+            parts += [e for e in errors if (m := _SERVO_ERROR.fullmatch(e)) and m[3] == what]
+    return "; ".join(parts + others)
+
+
+def exit_status(report: PlayReport) -> int:
+    """The process exit status for a play that ended normally: 0 completed, 143 (128 + 15)
+    stopped by SIGTERM, 130 (128 + 2) by Ctrl-C, as a shell reports a process killed by them."""
+    if report.completed:
+        return 0
+    return 128 + (signal.SIGTERM if report.stop_reason == "terminated" else signal.SIGINT)
+
+
+@contextlib.contextmanager
+def shielded(what: str) -> Iterator[None]:
+    """Ignore Ctrl-C and SIGTERM (with a log line) while ``what`` finishes: stopping the robot
+    and saving what was recorded must not be cut short by a second Ctrl-C a moment after the
+    first. A no-op off the main thread (signals only reach that one)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def note(signum: int, frame: FrameType | None) -> None:
+        log.warning("%s first, one moment", what)
+
+    old_int = signal.signal(signal.SIGINT, note)
+    old_term = signal.signal(signal.SIGTERM, note)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+
+
+#: Set from the first stop request of a play until its session ends (see :func:`session_signals`).
+_stopping = threading.Event()
+
+
+@contextlib.contextmanager
+def session_signals() -> Iterator[None]:
+    """Signal handling for a whole play session: connect, :func:`play`, stop, save.
+
+    Before the play loop is asked to stop, Ctrl-C interrupts at once (``KeyboardInterrupt``) and
+    SIGTERM ends the process as usual. From the first stop request on (the loop's own handler
+    serves it), later ones are only noted until the session ends, so that closing the bus and
+    writing the telemetry and plot finish: a second Ctrl-C a moment after the first must not
+    lose what was recorded. A no-op off the main thread.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if _stopping.is_set():
+            log.warning("the robot is stopped; saving what was recorded, one moment")
+            return
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    old_int = signal.signal(signal.SIGINT, handler)
+    old_term = signal.signal(signal.SIGTERM, handler)
+    _stopping.clear()
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+        _stopping.clear()
+
+
 class _StopRequest:
     """SIGINT/SIGTERM set a flag served at the next tick; a second Ctrl-C raises at once."""
 
@@ -112,6 +222,7 @@ class _StopRequest:
         if self.requested:
             raise KeyboardInterrupt
         self.requested = True
+        _stopping.set()
         self.reason = "interrupted" if signum == signal.SIGINT else "terminated"
         log.warning("stop requested: stopping the robot (press Ctrl-C again to force)")
 
@@ -202,7 +313,7 @@ def play(
         clock.wait_until(deadline)
         state = backend.read_state()
         if state.errors:
-            raise _Fault(f"hardware error: {'; '.join(state.errors)}")
+            raise _Fault(f"hardware error: {summarize_errors(state.errors)}")
         now = clock.now()
         telemetry.append(ticks * dt, phase, cmd, state.positions, _extra(state))
         if backend.realtime:
@@ -269,6 +380,7 @@ class _Fault(Exception):
 
 def _safe_stop(backend: Backend, robot: RobotConfig) -> None:
     try:
-        backend.stop(robot.stop_policy)
+        with shielded("stopping the robot"):
+            backend.stop(robot.stop_policy)
     except Exception as e:  # the robot may be unreachable; close() tries again
         log.error("stop (%s) failed: %s", robot.stop_policy, e)

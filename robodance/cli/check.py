@@ -13,7 +13,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from robodance.errors import UsageError
+from robodance.errors import ChoreographyError, UsageError
+from robodance.limits import SPEED
 
 
 def register(
@@ -51,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--checks must name at least one check")
     if not args.speed > 0:
         raise UsageError(f"--speed must be > 0, got {args.speed}")
+    SPEED.check(args.speed, "--speed")
     if args.fix and args.output is None:
         raise UsageError("--fix needs -o FILE for the fixed choreography")
     if args.output is not None and not args.fix:
@@ -72,6 +74,10 @@ def run(args: argparse.Namespace) -> int:
             f"{args.file}: choreography is for robot {chor.robot!r}, not {robot.name!r}; "
             f"retarget its poses for {robot.name!r} first"
         )
+    try:
+        chor = chor.reorder(robot.joint_names)
+    except ChoreographyError as e:
+        raise ChoreographyError(f"{args.file}: {e}") from None  # which file, as for every other error
     report = check_feasibility(chor, robot, checks=checks, speed=args.speed)
     print(f"{args.file}:")
     print(report.table())

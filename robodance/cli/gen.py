@@ -17,6 +17,7 @@ from typing import Any
 
 from robodance.errors import OutputError, UsageError
 from robodance.generate.presets import PRESETS
+from robodance.limits import BPM, DANCE_SECONDS
 
 log = logging.getLogger("robodance.cli.gen")
 
@@ -126,10 +127,11 @@ def _generate(args: argparse.Namespace) -> int:
     if args.seconds is None:
         raise UsageError("generate: --seconds is required (or --music SONG for a dance as long as the song)")
     _positive("--seconds", args.seconds)
+    DANCE_SECONDS.check(args.seconds, "--seconds")
     _positive("--temperature", args.temperature)
     _positive("--sigma-scale", args.sigma_scale, allow_zero=True)
     if args.bpm is not None:
-        _positive("--bpm", args.bpm)
+        BPM.check(args.bpm, "--bpm")
     from robodance.generate.runtime import Generator, load_prime
     from robodance.pose.sequence import save_poses
 
@@ -159,6 +161,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.samples < 1:
         raise UsageError(f"--samples must be >= 1, got {args.samples}")
     _positive("--seconds", args.seconds)
+    DANCE_SECONDS.check(args.seconds, "--seconds")
     _positive("--window", args.window)
     _positive("--temperature", args.temperature)
     _positive("--sigma-scale", args.sigma_scale, allow_zero=True)

@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import re
 import time
 from pathlib import Path
 
 from robodance.errors import OutputError, UsageError
+from robodance.limits import baud_arg
 
 log = logging.getLogger(__name__)
 
@@ -67,7 +69,11 @@ def register(
     p.add_argument("--from-current-pose", action="store_true",
                    help="non-interactive: the robot stands in its home pose now")  # fmt: skip
     p.add_argument("--joint", action="append", metavar="NAME", help="calibrate only this joint (repeatable)")
-    p.add_argument("-o", "--output", type=Path, help="write the calibrated config here (default: in place)")
+    p.add_argument(
+        "-o", "--output", type=Path,
+        help="write the calibrated config here (default: in place; an existing other file needs --overwrite)",
+    )  # fmt: skip
+    p.add_argument("--overwrite", action="store_true", help="let -o replace an existing file")
     p.set_defaults(func=run_calibrate)
 
     from robodance.backends.vbus.faults import FAULT_HELP
@@ -80,8 +86,12 @@ def register(
         "until Ctrl-C. Point --port of play, scan, doctor and calibrate at the printed path.",
     )
     p.add_argument("--robot", default="robodancer", help="robot name or config path (default %(default)s)")
-    p.add_argument("--link", type=Path, help="also expose the pty at this path (a symlink)")
-    p.add_argument("--baud", type=int, help="the servos' baud rate (default: the robot config's)")
+    p.add_argument(
+        "--link", type=Path,
+        help="also expose the pty at this path (a symlink; refused when something is there, unless --overwrite)",
+    )  # fmt: skip
+    p.add_argument("--overwrite", action="store_true", help="let --link replace an existing file or link")
+    p.add_argument("--baud", type=baud_arg, help="the servos' baud rate (default: the robot config's)")
     p.add_argument(
         "--sim", action="store_true", help="digital twin: the MuJoCo robot moves as the bus is driven"
     )
@@ -187,14 +197,55 @@ def run_doctor(args: argparse.Namespace) -> int:
 # --- calibrate ---------------------------------------------------------------------------------
 
 
+_NO_STDIN = "interactive calibration needs answers on a terminal (stdin is closed); use --from-current-pose"
+
+
 def _input(text: str) -> str:
     """The prompt function of interactive calibration (tests replace it)."""
     try:
         return input(text)
-    except (EOFError, OSError):
+    except (EOFError, OSError, RuntimeError):  # RuntimeError: "input(): lost sys.stdin"
+        raise UsageError(_NO_STDIN) from None
+
+
+def _stdin_closed() -> bool:
+    """True when no answer can come: stdin closed (``<&-``), ``/dev/null``, or an empty file.
+    Checked before the bus is touched and before the first prompt is printed, so the refusal
+    is the only line. Unknown kinds (a pipe, a test's stand-in) count as open."""
+    import stat
+    import sys
+
+    if sys.stdin is None or sys.stdin.closed:
+        return True
+    try:
+        st = os.fstat(sys.stdin.fileno())
+        if stat.S_ISCHR(st.st_mode):
+            return st.st_rdev == os.stat(os.devnull).st_rdev
+        if stat.S_ISREG(st.st_mode):
+            return os.lseek(sys.stdin.fileno(), 0, os.SEEK_CUR) >= st.st_size
+    except (OSError, ValueError):
+        return False
+    return False
+
+
+def _check_calibration_target(out: Path, config: Path | None, *, overwrite: bool) -> None:
+    """Refuse to write over a shipped robot config (by resolved path: ``sim/robodancer/...``
+    under any name or link), or over an existing file other than the config being calibrated
+    unless ``overwrite``."""
+    from robodance.robot.config import builtin_robot_dir
+
+    target = out.resolve()
+    if target.is_relative_to(builtin_robot_dir().resolve()):
         raise UsageError(
-            "interactive calibration needs answers on a terminal (stdin is closed); use --from-current-pose"
-        ) from None
+            f"{out}: is a built-in robot config shipped with robodance; give -o my_robot.toml to write "
+            "a calibrated copy"
+        )
+    in_place = config is not None and target == Path(config).resolve()
+    if (out.exists() or out.is_symlink()) and not in_place and not overwrite:
+        raise OutputError(
+            f"{out}: exists and is not the config being calibrated; choose another -o name, or add "
+            "--overwrite to replace it"
+        )
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
@@ -215,10 +266,13 @@ def run_calibrate(args: argparse.Namespace) -> int:
     if out.suffix != ".toml":
         raise UsageError(f"{out}: the calibrated robot config is written as .toml")
     check_output_path(out)
+    _check_calibration_target(out, robot.path, overwrite=args.overwrite)
     for name in args.joint or []:
         robot.index(name)  # an unknown joint name: ConfigError listing the joints
     if args.from_current_pose and args.joint:
         raise UsageError("--from-current-pose calibrates every joint; leave out --joint")
+    if not args.from_current_pose and _stdin_closed():
+        raise UsageError(_NO_STDIN)
     backend = DynamixelBackend(robot, args.port, baud=args.baud)
     backend.open_checked()
     try:
@@ -259,9 +313,10 @@ def run_vbus(args: argparse.Namespace) -> int:
         plan.merge(parse_fault(spec))
     if args.seconds is not None and not args.seconds > 0:
         raise UsageError(f"--seconds must be > 0, got {args.seconds}")
-    if args.link is not None and args.link.exists() and not args.link.is_symlink():
-        raise UsageError(f"{args.link}: exists and is not a symlink; choose another --link path")
-    vb = VBus(robot, baud=args.baud, link=args.link, timing=not args.no_timing, faults=plan)
+    if args.overwrite and args.link is None:
+        raise UsageError("--overwrite applies to --link; give --link PATH")
+    vb = VBus(robot, baud=args.baud, link=args.link, timing=not args.no_timing, faults=plan,
+              overwrite=args.overwrite)  # fmt: skip
     if args.sim:
         from robodance.backends.vbus.twin import DigitalTwin
 

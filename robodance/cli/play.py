@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from robodance.errors import InfeasibleError, OutputError, UsageError
+from robodance.errors import ChoreographyError, InfeasibleError, OutputError, UsageError
+from robodance.limits import DANCE_SECONDS, SPEED
 from robodance.robot.choreo import Choreography
 from robodance.robot.config import RobotConfig
 
@@ -106,7 +107,10 @@ def load_dance(args: argparse.Namespace) -> tuple[Choreography, RobotConfig, obj
                 f"{file}: choreography is for robot {chor.robot!r}, not {robot.name!r}; "
                 f"retarget its poses for {robot.name!r} first"
             )
-        chor.reorder(robot.joint_names)  # wrong joint set: a clear error before anything moves
+        try:
+            chor.reorder(robot.joint_names)  # wrong joint set: a clear error before anything moves
+        except ChoreographyError as e:
+            raise ChoreographyError(f"{file}: {e}") from None
         return chor, robot, None
     robot = resolve_robot(args, None)
     from robodance.retarget import retarget_poses
@@ -126,7 +130,7 @@ def load_dance(args: argparse.Namespace) -> tuple[Choreography, RobotConfig, obj
         from robodance.pose.sequence import load_poses
 
         poses = load_poses(check_input_file(file, what="pose file"))
-    return retarget_poses(poses, robot), robot, poses
+    return retarget_poses(poses, robot, source_file=None if file is None else str(file)), robot, poses
 
 
 def check_outputs(args: argparse.Namespace) -> None:
@@ -167,6 +171,9 @@ def run(args: argparse.Namespace) -> int:
         )
     if not args.speed > 0:
         raise UsageError(f"--speed must be > 0, got {args.speed}")
+    SPEED.check(args.speed, "--speed")
+    if args.file is None:
+        DANCE_SECONDS.check(args.seconds, "--seconds")
     if args.port:
         sim_only = {"--record": args.record, "--side-by-side": args.side_by_side, "--size": args.size,
                     "--no-viewer": args.no_viewer}  # fmt: skip
@@ -212,8 +219,8 @@ def _play_sim(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, 
     """Simulation branch: a viewer window where a display exists (unless --no-viewer), else (or
     also, with --record) an MP4 rendered offscreen; then telemetry and the tracking plot."""
     from robodance.backends.render import display_available, parse_size
-    from robodance.cli.sim_session import VIDEO_FPS, simulate
     from robodance.io import check_output_path
+    from robodance.play import session_signals
     from robodance.pose.sequence import PoseSequence
 
     size = parse_size(args.size or "640x480")
@@ -233,6 +240,16 @@ def _play_sim(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, 
     song = getattr(args, "song", None)
     if song is not None and record is None:
         log.warning("--music: the viewer plays no sound; add --record out.mp4 for a video with the song")
+    with session_signals():
+        return _sim_session(args, chor, robot, record, size, source, viewer)
+
+
+def _sim_session(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, record: Path | None,
+                 size: tuple[int, int], source: Any, viewer: bool) -> int:  # fmt: skip
+    from robodance.cli.sim_session import VIDEO_FPS, simulate
+    from robodance.play import exit_status
+
+    song = getattr(args, "song", None)
     res = simulate(chor, robot, record=record, size=size, poses=source if args.side_by_side else None,
                    audio=None if song is None else (song.samples, song.rate),
                    viewer=viewer, speed=args.speed, go_home=args.home, telemetry_path=args.telemetry)  # fmt: skip
@@ -248,16 +265,23 @@ def _play_sim(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, 
     if record is not None:
         w, h = res.video_size
         print(f"wrote {record} ({res.frames} frames, {w}x{h}, {VIDEO_FPS:g} fps)")
-    return 0 if rep.completed or res.viewer_closed else 130
+    return 0 if res.viewer_closed else exit_status(rep)
 
 
 def _play_port(args: argparse.Namespace, chor: Choreography, robot: RobotConfig) -> int:
     """Hardware branch: the Dynamixel backend on ``--port``. Telemetry and the tracking plot are
     written after every run, also one that ends in a fault (up to the fault)."""
+    from robodance.play import session_signals
+
+    with session_signals():
+        return _play_port_session(args, chor, robot)
+
+
+def _play_port_session(args: argparse.Namespace, chor: Choreography, robot: RobotConfig) -> int:
     from robodance.backends.dynamixel.backend import DynamixelBackend
     from robodance.cli.music import music_clock
     from robodance.errors import BusError
-    from robodance.play import PlayReport, play
+    from robodance.play import PlayReport, exit_status, play
     from robodance.telemetry import Telemetry
 
     tel_path, plot_path = _port_outputs(args, chor)
@@ -270,9 +294,11 @@ def _play_port(args: argparse.Namespace, chor: Choreography, robot: RobotConfig)
             report = play(chor, robot, backend, speed=args.speed, telemetry=tel, go_home=args.home,
                           **music)  # fmt: skip
     except BusError as e:
-        if len(tel):
+        if len(tel) or tel.events:  # a fault at torque-on: no tick yet, but the fault is recorded
             saved = _save_port_telemetry(tel, tel_path, plot_path, robot)
         if not backend.was_armed:
+            if saved:  # a fault while arming: nothing moved, but say where the record went
+                raise BusError(f"{e}; {saved}") from None
             raise  # nothing moved: the message says it all
         how = "holding its pose" if robot.stop_policy == "hold" else "torque off"
         lost = backend.unreached
@@ -287,7 +313,7 @@ def _play_port(args: argparse.Namespace, chor: Choreography, robot: RobotConfig)
             )
         raise BusError(f"{e}; {state}{'; ' + saved if saved else ''}") from None
     except BaseException:
-        if len(tel):
+        if len(tel) or tel.events:
             _save_port_telemetry(tel, tel_path, plot_path, robot)
         raise
     saved = _save_port_telemetry(tel, tel_path, plot_path, robot)
@@ -295,12 +321,14 @@ def _play_port(args: argparse.Namespace, chor: Choreography, robot: RobotConfig)
         f"played {report.dance_time:.1f} s of dance on {robot.name} ({report.stop_reason}); "
         f"tracking error max {np.degrees(report.tracking_rms.max(initial=0.0)):.2f}° RMS; {saved}"
     )
-    return 0 if report.completed else 130
+    return exit_status(report)
 
 
 def _save_port_telemetry(tel: Any, tel_path: Path, plot_path: Path, robot: RobotConfig) -> str:
     """Save telemetry and plot; returns "telemetry in A, plot in B" (a failure to plot is logged,
     never hides the run's own outcome)."""
+    for path in (tel_path, plot_path):
+        path.parent.mkdir(parents=True, exist_ok=True)  # the default out/ is made only now
     tel.save(tel_path)
     try:
         tel.plot(plot_path, title=f"{robot.name}: commanded vs measured")
@@ -325,7 +353,12 @@ def _port_outputs(args: argparse.Namespace, chor: Choreography) -> tuple[Path, P
     tel: Path = args.telemetry or default_dir / f"{stem}-{stamp}.telemetry.npz"
     plot: Path = args.plot or default_dir / f"{stem}-{stamp}.tracking.png"
     for out in (tel, plot):  # the flags' formats were checked by check_outputs
-        if out.parent == default_dir:
-            out.parent.mkdir(exist_ok=True)
+        if out.parent == default_dir and default_dir.exists() and not default_dir.is_dir():
+            raise OutputError(f"{default_dir}: is not a folder; give --telemetry and --plot paths")
+        if out.parent == default_dir and not default_dir.is_dir():
+            # Made only when there is something to write: a run refused at the port leaves no
+            # empty folder behind. Check now that it can be made.
+            check_output_path(default_dir, allow_dir=True)
+            continue
         check_output_path(out, inputs=[args.file] if args.file else [])
     return tel, plot

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from robodance.errors import OutputError, UsageError
+from robodance.limits import FPS
 
 log = logging.getLogger(__name__)
 
@@ -105,7 +106,7 @@ def register(
     imp.add_argument("--format", choices=("openpose", "bvh"), help="input format (default: detected)")
     imp.add_argument(
         "--fps",
-        type=_positive_float,
+        type=FPS.arg("--fps"),
         help="OpenPose: the video's frame rate (default 30); BVH: resample to this rate (default: the file's)",
     )
     op = imp.add_argument_group("OpenPose")
@@ -218,7 +219,7 @@ def register(
         action="store_true",
         help="back to image pixels with the recorded scale (the neck stays at its median position)",
     )
-    cl.add_argument("--fps", type=_positive_float, help="resample to this frame rate")
+    cl.add_argument("--fps", type=FPS.arg("--fps"), help=f"resample to this frame rate ({FPS.describe()})")
     cl.set_defaults(func=cmd_clean)
 
     # show
@@ -228,8 +229,14 @@ def register(
     sh.add_argument(
         "file", type=Path, help="pose file (or anything `poses info` reads that holds one sequence)"
     )
-    sh.add_argument("-o", "--output", type=Path, help="output .mp4 or .gif (default: <name>.mp4 here)")
-    sh.add_argument("--fps", type=_positive_float, help="video frame rate (default: the sequence's)")
+    sh.add_argument(
+        "-o", "--output", type=Path,
+        help="output .mp4 or .gif (default: <name>.mp4 here, never replacing a file there without --overwrite)",
+    )  # fmt: skip
+    sh.add_argument(
+        "--overwrite", action="store_true", help="let the default <name>.mp4 replace an existing file"
+    )
+    sh.add_argument("--fps", type=FPS.arg("--fps"), help="video frame rate (default: the sequence's)")
     sh.add_argument(
         "--size",
         type=_size,
@@ -516,6 +523,12 @@ def cmd_show(args: argparse.Namespace) -> int:
             f"{out}: unknown video type {out.suffix or '(none)'!r}; valid: {', '.join(VIDEO_SUFFIXES)}"
         )
     check_output_path(out, inputs=[args.file])
+    if args.output is None and (out.exists() or out.is_symlink()) and not args.overwrite:
+        # The default name is often the dance's source video, sitting next to its poses.
+        raise OutputError(
+            f"{out}: exists (the default output name of {args.file.name}; it may be the source video); "
+            "give -o another.mp4, or add --overwrite to replace it"
+        )
     seq = load_sequence(args.file)
     if seq.num_frames == 0:
         raise UsageError(f"{args.file}: has no frames to show")

@@ -28,6 +28,7 @@ from robodance.generate import mdn
 from robodance.generate.data import Codec, beat_features, resample, to_normalized
 from robodance.generate.presets import Preset, preset_from_dict
 from robodance.io import PathLike, check_input_file, check_version
+from robodance.limits import DANCE_SECONDS
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import KEYPOINT_NAMES, NUM_KEYPOINTS
 
@@ -261,6 +262,7 @@ class Generator:
         """
         if not (isinstance(seconds, int | float) and math.isfinite(seconds) and seconds > 0):
             raise UsageError(f"seconds must be a number > 0, got {seconds}")
+        DANCE_SECONDS.check(seconds, "seconds")
         mdn.check_sampling(temperature, sigma_scale)
         if not isinstance(seed, int | np.integer) or seed < 0:
             raise UsageError(f"seed must be a whole number >= 0, got {seed}")

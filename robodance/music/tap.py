@@ -18,18 +18,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from robodance.errors import UsageError
+from robodance.limits import BPM
 
 __all__ = ["BPM_MAX", "BPM_MIN", "TapTempo", "check_bpm", "tempo_from_taps"]
 
-#: Tempo range robodance accepts anywhere (``--bpm``, taps, detection): 30 BPM is a 2 s beat,
-#: slower than any vilamba kala; 300 BPM is a 0.2 s beat, faster than a druta kala akshara.
-BPM_MIN, BPM_MAX = 30.0, 300.0
+#: Tempo range robodance accepts anywhere (``--bpm``, taps, detection): :data:`robodance.limits.BPM`.
+BPM_MIN, BPM_MAX = BPM.lo, BPM.hi
 
 
 def check_bpm(bpm: float, *, what: str = "--bpm") -> float:
     """Return ``bpm`` as a float if it lies in [30, 300], else raise :class:`UsageError`."""
-    # 1e-6 BPM of slack: a fitted 30 BPM may come out as 29.999999999999993.
-    if not (isinstance(bpm, int | float) and np.isfinite(bpm) and BPM_MIN - 1e-6 <= bpm <= BPM_MAX + 1e-6):
+    if not (isinstance(bpm, int | float) and BPM.contains(float(bpm))):
         raise UsageError(f"{what} must be between {BPM_MIN:g} and {BPM_MAX:g} BPM, got {bpm}")
     return float(bpm)
 

@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robodance.errors import FormatError, UsageError
+from robodance.limits import check_memory
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.signal import interpolate_short_gaps, one_euro, short_gaps
 from robodance.pose.skeleton import L_HIP, L_SHOULDER, NECK, R_HIP, R_SHOULDER
@@ -378,6 +379,13 @@ def resample(poses: PoseSequence, fps: float) -> PoseSequence:
         return replace(poses, fps=float(fps))
     t_in = poses.num_frames
     t_out = max(1, round(t_in * fps / poses.fps))
+    # About ten float64 copies of (T', 18, 3) (xy, confidence, 3-D points and interpolation
+    # temporaries) are alive at the peak.
+    dims = 3 + (3 if poses.keypoints_3d is not None else 0)
+    check_memory(
+        10.0 * t_out * poses.xy.shape[1] * dims * 8,
+        f"fps {fps:g} ({t_out} frames from {t_in} at {poses.fps:g} fps)",
+    )
     pos = np.minimum(np.arange(t_out) * (poses.fps / fps), t_in - 1)  # input frame units
     i0 = np.floor(pos).astype(np.intp)
     i1 = np.minimum(i0 + 1, t_in - 1)

@@ -31,7 +31,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from robodance.errors import ConfigError, UsageError
+from robodance.errors import ConfigError, FormatError, UsageError
 from robodance.pose.sequence import PoseSequence
 from robodance.progress import progress
 from robodance.retarget.branches import BranchSelector, find_chains
@@ -136,15 +136,17 @@ def retarget_poses(poses: PoseSequence, robot: RobotConfig, *, source_file: str 
         order, within the config's limits, speeds and accelerations.
 
     Raises:
-        FormatError: the poses have no usable arm keypoints.
+        FormatError: the poses have no frames, or no usable arm keypoints.
         ConfigError: the robot's MJCF does not load or does not match the config, or its
             ``[retarget]`` table is invalid.
         UsageError: an unknown or invalid option.
     """
     opts = resolve_options(robot, options)
+    where = source_file or "poses"
+    if poses.num_frames == 0:
+        raise FormatError(f"{where}: has no frames; nothing to retarget")
     rm = model if model is not None else load_model(robot)
     t0 = time.perf_counter()
-    where = source_file or "poses"
     weights = {"upper_arm": 1.0, "forearm": 1.0, "head": float(opts["head_weight"])}
     bones = robot_bones(rm, BONES, weights)
     # The head's length cannot be calibrated from foreshortening (see calibrate_lengths): give the

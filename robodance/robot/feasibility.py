@@ -41,6 +41,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robodance.errors import UsageError
+from robodance.limits import SPEED, check_memory
 from robodance.robot.choreo import Choreography
 from robodance.robot.collision import COLLISION_TOLERANCE
 from robodance.robot.config import RobotConfig
@@ -412,8 +413,19 @@ def check_feasibility(
     wanted = _validate_checks(checks)
     if not speed > 0:
         raise UsageError(f"speed must be > 0, got {speed}")
+    SPEED.check(speed, "speed")
     chor = chor.reorder(robot.joint_names)
     t = chor.frame_times / speed
+    if dyn_checks := [c for c in wanted if c in ("torque", "collision")]:
+        # The dynamic checks sample the dance at the control rate: times, q, v, a and torques,
+        # (K, J) float64 each, and their temporaries; about 12 such arrays at the peak.
+        played = float(t[-1] - t[0]) if len(t) else 0.0
+        k = played * robot.control_rate + chor.num_frames
+        check_memory(
+            12.0 * k * (robot.num_joints + 1) * 8,
+            f"speed {speed:g} ({played:.0f} s of play to check for {' and '.join(dyn_checks)}, "
+            f"{k:.3g} samples at {robot.control_rate:g} Hz)",
+        )
     q = chor.positions
     dyn, skipped = _load_dynamics(robot, wanted)
     violations = _kinematic(t, q, robot, wanted)

@@ -15,7 +15,7 @@ SOURCES = [
     REPO / "robodance" / "backends" / "vbus" / "faults.py",
 ]
 #: In cli/play.py only the hardware branch is ours (the rest is the simulation's).
-PLAY_FUNCS = {"_play_port", "_port_outputs", "_save_port_telemetry"}
+PLAY_FUNCS = {"_play_port", "_play_port_session", "_port_outputs", "_save_port_telemetry"}
 ERRORS = {"BusError", "UsageError", "ConfigError", "InfeasibleError", "OutputError"}
 
 

@@ -190,6 +190,10 @@ def test_low_input_voltage(
     line, _tel = _fault_play(cli, vb, dance_file(1.5))
     assert "input voltage out of range (Hardware Error Status 0x01)" in line
     assert all(vb.torques().values())
+    # One fault on every servo is said once, with the IDs, not as ten "servo N (joint): ..." parts.
+    ids = ", ".join(str(j.servo_id) for j in robot.joints)
+    assert f"hardware error: input voltage out of range (Hardware Error Status 0x01) on servos {ids};" in line
+    assert "r_shoulder_pitch" not in line and len(line) < 250, line
 
 
 def test_adapter_unplugged_mid_dance(

@@ -27,6 +27,7 @@ from __future__ import annotations
 import logging
 import math
 from types import TracebackType
+from typing import Final
 
 import numpy as np
 import numpy.typing as npt
@@ -55,6 +56,13 @@ _GROUP_REGS = (
 )  # fmt: skip
 #: After this many Fast Sync Read failures in a row that a Sync Read then served, stop trying it.
 _FSR_STRIKES = 3
+
+
+#: A read given up on is blamed on noise, not silence, when at least this many (and this share)
+#: of the latest status packets failed their checksum. A loose cable loses whole packets; a
+#: clean bus corrupts fewer than one in ten thousand.
+_NOISE_MIN: Final[int] = 5
+_NOISE_RATE: Final[float] = 0.02
 
 
 def format_ids(ids: list[int]) -> str:
@@ -391,6 +399,16 @@ class DynamixelBackend:
             raise BusError(
                 f"no servo answers on {self.bus.where()} any more ({self.bus.retries} tries reading address "
                 f"{address}): the servo power or the bus cable was lost"
+            )
+        bad, seen = self.bus.corruption()
+        if bad >= _NOISE_MIN and bad >= _NOISE_RATE * seen:
+            # Servos that answer with broken checksums are not silent: the wire is noisy.
+            raise BusError(
+                f"replies from {', '.join(self._label(i) for i in silent)} arrived corrupted "
+                f"{self.bus.retries} times in a row on {self.bus.where()} ({bad} of the last {seen} status "
+                f"packets failed their checksum): electrical noise or a bad connection on the bus; check "
+                "the cable (length, connectors, twisted data and ground), the supply's ground, or try a "
+                "lower baud"
             )
         raise BusError(
             f"{', '.join(self._label(i) for i in silent)} went silent on {self.bus.where()} "

@@ -17,6 +17,7 @@ What it adds to the SDK:
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import errno
 import glob
@@ -56,6 +57,8 @@ _READ_POLL: Final[float] = 0.002
 _PKT_ID, _PKT_ERROR, _PKT_PARAM0 = 4, 8, 8
 #: How long a group read waits beyond its wire time, s: the SDK's 2 × LATENCY_TIMER + 2 ms.
 _SYNC_READ_TIMEOUT: Final[float] = 0.034
+#: Status packets remembered for the corruption rate of :meth:`DxlBus.corruption`.
+_REPLY_WINDOW: Final[int] = 200
 
 try:  # POSIX: tcflush() on a vanished tty raises termios.error, which is not an OSError
     import termios
@@ -122,11 +125,18 @@ class DxlBus:
         self._writers: dict[tuple[int, int], Any] = {}
         #: IDs whose last status packet carried the Alert bit (hardware error latched).
         self.alerts: set[int] = set()
+        #: Outcome of the latest status packets of group reads (True: CRC good), for
+        #: :meth:`corruption` (noise on the bus looks like silence to a retry count).
+        self.replies: collections.deque[bool] = collections.deque(maxlen=_REPLY_WINDOW)
 
     # --- port ---------------------------------------------------------------------------------
 
     def where(self) -> str:
         return f"{self.port_name} at {self.baud} baud"
+
+    def corruption(self) -> tuple[int, int]:
+        """(corrupted, all) status packets among the latest :data:`_REPLY_WINDOW` of group reads."""
+        return sum(not ok for ok in self.replies), len(self.replies)
 
     def open(self) -> DxlBus:
         """Open the port; :class:`BusError` says why it cannot be."""
@@ -349,6 +359,8 @@ class DxlBus:
             while want and time.perf_counter() < deadline:
                 chunk = self._port.ser.read(max(1, expected - parser.pending))
                 for pkt in parser.feed(chunk):
+                    if pkt.inst == Inst.STATUS:
+                        self.replies.append(pkt.crc_ok)
                     if (
                         pkt.crc_ok
                         and pkt.inst == Inst.STATUS

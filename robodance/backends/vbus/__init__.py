@@ -28,6 +28,7 @@ from robodance.backends.vbus.engine import TorqueEvent, VirtualBus
 from robodance.backends.vbus.faults import FAULT_HELP, FaultPlan, parse_fault
 from robodance.backends.vbus.server import VBusServer
 from robodance.backends.vbus.servo import BAUD_RATES, GoalWrite, VirtualServo
+from robodance.limits import check_baud
 from robodance.robot.config import RobotConfig
 
 __all__ = [
@@ -47,7 +48,8 @@ F64 = npt.NDArray[np.float64]
 
 
 def baud_register(baud: int) -> int:
-    """The Baud Rate (8) register value for ``baud`` bit/s (57600 when not an X-series rate)."""
+    """The Baud Rate (8) register value for ``baud`` bit/s (57600 when not an X-series rate;
+    :class:`VBus` refuses such a rate up front)."""
     for value, rate in BAUD_RATES.items():
         if rate == baud:
             return value
@@ -77,7 +79,8 @@ class VBus:
         robot: Its joints give the servos (ID, model) and the start pose's ticks.
         pose: Start pose, rad (default: home).
         baud: Bus baud (default: the config's).
-        link: Also expose the pty at this path (a symlink).
+        link: Also expose the pty at this path (a symlink); an existing file or link there is
+            refused unless ``overwrite``.
         timing: Model wire time and Return Delay Time.
         faults: Faults to inject.
         on_tick: Called with the servos' time each time they advance (digital twin hook).
@@ -95,12 +98,19 @@ class VBus:
         faults: FaultPlan | None = None,
         on_tick: Callable[[float], None] | None = None,
         tau: float = 0.03,
+        overwrite: bool = False,
     ) -> None:
         self.robot = robot
-        self.baud = baud or robot.bus.baud
+        self.baud = check_baud(baud or robot.bus.baud, "baud" if baud else f"{robot.name}: bus baud")
         self.bus = VirtualBus(servos_for_robot(robot, pose=pose, baud=self.baud, tau=tau))
         self.server = VBusServer(
-            self.bus, baud=self.baud, link=link, timing=timing, faults=faults, on_tick=on_tick
+            self.bus,
+            baud=self.baud,
+            link=link,
+            timing=timing,
+            faults=faults,
+            on_tick=on_tick,
+            overwrite=overwrite,
         )
 
     @property

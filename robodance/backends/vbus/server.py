@@ -30,6 +30,7 @@ from types import TracebackType
 from robodance.backends.dynamixel.protocol import PacketParser
 from robodance.backends.vbus.engine import Reply, VirtualBus
 from robodance.backends.vbus.faults import FaultPlan
+from robodance.errors import OutputError
 
 __all__ = ["VBusServer"]
 
@@ -50,7 +51,9 @@ class VBusServer:
     Args:
         bus: The servos.
         baud: Bit rate for the timing when the client's cannot be read back.
-        link: Also make this path a symlink to the pty (e.g. ``/tmp/ttyDXL``).
+        link: Also make this path a symlink to the pty (e.g. ``/tmp/ttyDXL``). Something already
+            there (a file, another link) is refused with :class:`OutputError` unless ``overwrite``;
+            :meth:`stop` removes the link only while it still points at this server's pty.
         timing: Model the wire and Return Delay Time (else answer at once).
         faults: Faults to inject (times relative to the first torque-on).
         on_tick: Called as ``on_tick(now)`` each time the servos advance (the digital twin).
@@ -67,8 +70,11 @@ class VBusServer:
         faults: FaultPlan | None = None,
         on_tick: Callable[[float], None] | None = None,
         tick: float = 0.005,
+        overwrite: bool = False,
     ) -> None:
         self.bus = bus
+        self.overwrite = overwrite
+        self._pty_name = ""
         self.baud = baud
         self.link = Path(link) if link is not None else None
         self.timing = timing
@@ -99,11 +105,15 @@ class VBusServer:
     def start(self) -> VBusServer:
         self._master, self._slave = pty.openpty()
         tty.setraw(self._slave)
-        self.port = os.ttyname(self._slave)
+        self.port = self._pty_name = os.ttyname(self._slave)
         if self.link is not None:
-            with contextlib.suppress(FileNotFoundError):
-                self.link.unlink()
-            self.link.symlink_to(self.port)
+            try:
+                self._make_link(self.link)
+            except BaseException:
+                for fd in (self._master, self._slave):
+                    os.close(fd)
+                self._master = self._slave = -1
+                raise
             self.port = str(self.link)
         os.set_blocking(self._master, False)
         self._wake_r, self._wake_w = os.pipe()
@@ -114,6 +124,21 @@ class VBusServer:
         self._thread.start()
         log.info("virtual Dynamixel bus on %s (%d servos)", self.port, len(self.bus.servos))
         return self
+
+    def _make_link(self, link: Path) -> None:
+        if link.is_symlink() or link.exists():
+            if link.is_dir() and not link.is_symlink():
+                raise OutputError(f"--link {link}: is a folder; choose another path")
+            if not self.overwrite:
+                what = f"a link to {os.readlink(link)}" if link.is_symlink() else "a file"
+                raise OutputError(
+                    f"--link {link}: exists ({what}); choose another path, or add --overwrite to replace it"
+                )
+            link.unlink()
+        try:
+            link.symlink_to(self._pty_name)
+        except OSError as e:
+            raise OutputError(f"--link {link}: cannot create the link ({e.strerror})") from None
 
     def stop(self) -> None:
         self._stop.set()
@@ -127,9 +152,10 @@ class VBusServer:
                 with contextlib.suppress(OSError):
                     os.close(fd)
         self._master = self._slave = self._wake_r = self._wake_w = -1
-        if self.link is not None:
-            with contextlib.suppress(FileNotFoundError):
-                if self.link.is_symlink():
+        if self.link is not None and self._pty_name:
+            with contextlib.suppress(OSError):
+                # Only our own link: someone may have put another file there since.
+                if self.link.is_symlink() and os.readlink(self.link) == self._pty_name:
                     self.link.unlink()
 
     def __enter__(self) -> VBusServer:

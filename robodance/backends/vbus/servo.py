@@ -28,14 +28,13 @@ from typing import Final
 
 from robodance.backends.dynamixel.protocol import ALERT, CommError, HardwareError
 from robodance.backends.dynamixel.tables import ItemSpec, ModelSpec, Reg
+from robodance.limits import XSERIES_BAUDS
 
 __all__ = ["GoalWrite", "VirtualServo"]
 
 _GOALS: Final = (Reg.GOAL_PWM, Reg.GOAL_CURRENT, Reg.GOAL_VELOCITY, Reg.GOAL_POSITION)
 #: Baud Rate register value -> bit/s (X-series e-Manual, Baud Rate (8)).
-BAUD_RATES: Final[dict[int, int]] = {
-    0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000, 5: 3_000_000, 6: 4_000_000, 7: 4_500_000,
-}  # fmt: skip
+BAUD_RATES: Final[dict[int, int]] = dict(enumerate(XSERIES_BAUDS))
 
 
 @dataclasses.dataclass(frozen=True)
