@@ -12,21 +12,23 @@ import pytest
 PKG = Path(__file__).resolve().parent.parent / "robodance"
 
 #: Which robodance packages each package may import (besides itself). Stage order follows the data
-#: flow: pose -> generate; pose -> retarget -> backends -> play -> cli; robot is the shared contract.
+#: flow: pose -> generate; pose -> retarget -> backends -> play -> cli; robot is the shared contract;
+#: limits (the ranges of every option) sits beside errors, under everything.
 ALLOWED: dict[str, set[str]] = {
     "errors": set(),
+    "limits": {"errors"},
     "io": {"errors"},
     "progress": set(),
     "video": {"errors", "io"},
     "telemetry": {"errors", "io"},
-    "pose": {"errors", "io", "progress", "video"},
-    "generate": {"errors", "io", "progress", "pose"},
-    "robot": {"errors", "io", "progress", "pose"},
-    "retarget": {"errors", "io", "progress", "pose", "robot"},
-    "music": {"errors", "io", "progress", "pose", "robot", "generate", "video"},
-    "backends": {"errors", "io", "progress", "pose", "robot", "telemetry", "video"},
-    "play": {"errors", "backends", "robot", "telemetry"},
-    "compose": {"errors", "io", "progress", "pose", "robot", "retarget", "generate", "music"},
+    "pose": {"errors", "io", "limits", "progress", "video"},
+    "generate": {"errors", "io", "limits", "progress", "pose"},
+    "robot": {"errors", "io", "limits", "progress", "pose"},
+    "retarget": {"errors", "io", "limits", "progress", "pose", "robot"},
+    "music": {"errors", "io", "limits", "progress", "pose", "robot", "generate", "video"},
+    "backends": {"errors", "io", "limits", "progress", "pose", "robot", "telemetry", "video"},
+    "play": {"errors", "backends", "limits", "robot", "telemetry"},
+    "compose": {"errors", "io", "limits", "progress", "pose", "robot", "retarget", "generate", "music"},
 }
 
 #: Heavy third-party libraries and the module prefixes allowed to import them.
