@@ -182,3 +182,27 @@ def test_a_composed_choreography_passes_check_and_keeps_its_labels(tmp_path: Pat
     assert names["section"][3] == "natta second speed"
     assert chor.metadata["compose"]["sections"][2]["adavu"] == "natta"
     assert chor.source["kind"] == "score"
+
+
+def test_a_choreography_clip_comes_back_through_its_robot(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    src = write_score(tmp_path / "src.score.toml", '[[section]]\nadavu = "natta"\nvariant = 2\nbeats = 4\n')
+    assert cli("compose", src, "-o", tmp_path / "src.chor.json")[0] == 0
+    body = '[[section]]\npose = "natyarambhe"\nbeats = 1\n[[section]]\nclip = { file = "src.chor.json", from = 0.5 }\n'
+    comp = compose(load_score(write_score(tmp_path / "c.score.toml", body)))
+    clip = comp.spans[1]
+    assert clip.kind == "clip" and clip.end_beat - clip.start_beat == 3  # 2.17 s at 90 bpm: 3.25 beats
+    kp = comp.poses.keypoints[clip.start_frame : clip.end_frame]
+    assert np.all(kp[:, [2, 3, 4, 5, 6, 7], 2] > 0)  # the robot's arm sites
+    assert np.ptp(kp[:, 4, :2], axis=0).max() > 0.1  # and they move
+
+
+def test_the_same_score_gives_the_same_dance(tmp_path: Path) -> None:
+    body = PIECE + '[[section]]\ngenerate = { seed = 5, end = "chest", candidates = 2 }\nbeats = 4\n'
+    path = write_score(tmp_path / "p.score.toml", body)
+    a, b = (compose(load_score(path)).poses for _ in range(2))
+    assert np.array_equal(a.keypoints, b.keypoints)
+    assert a.metadata == b.metadata
+    other = compose(
+        load_score(write_score(tmp_path / "q.score.toml", body.replace("seed = 5", "seed = 6")))
+    ).poses
+    assert not np.array_equal(a.keypoints, other.keypoints)
