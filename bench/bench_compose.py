@@ -45,6 +45,7 @@ def main() -> None:
     takes = [resample(normalize(t), gen.fps) for t in synthesize(6.0, seed=15)]
     rng = np.random.default_rng(15)
     rows = []
+    load_before = os.getloadavg()[0]
     t0 = time.perf_counter()
     for k in range(PAIRS):
         a, b = rng.choice(len(takes), 2, replace=len(takes) < 2)
@@ -69,6 +70,7 @@ def main() -> None:
             }
         )
     elapsed = time.perf_counter() - t0
+    load = (load_before + os.getloadavg()[0]) / 2
     med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
     mean = {k: statistics.fmean(r[k] for r in rows) for k in rows[0]}
     ratio = [r["jerk"] / r["free_jerk"] for r in rows]
@@ -98,7 +100,8 @@ keypoints at the last frame); jerk = mean |d³x/dt³|, torso/s³.
 Pairs landing within {GOAL_ERROR} torso: {within:.0%} after the correction, {raw_within:.0%} from the
 kept roll-out alone; pairs whose in-between is no jerkier than their free dance:
 {sum(x <= 1.0 for x in ratio)}/{PAIRS} (the worst ratio {max(ratio):.3f}).
-Time: {elapsed:.1f} s for {PAIRS} in-betweens ({elapsed / PAIRS * 1000:.0f} ms each, {CANDIDATES + 1} roll-outs).
+Time: {elapsed:.1f} s for {PAIRS} in-betweens ({elapsed / PAIRS * 1000:.0f} ms each, {CANDIDATES + 1} roll-outs), on a
+shared machine with a load average of about {load:.0f} on its {os.cpu_count()} cores (wall time, not CPU time).
 
 Goal (within {GOAL_ERROR} torso lengths, jerk no higher than the free dance): landing {verdict(error_ok)},
 jerk {verdict(jerk_ok)}. The landing is met by the correction blend, not by the model alone: the

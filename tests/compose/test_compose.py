@@ -146,13 +146,15 @@ finite = st.floats(-3, 3, allow_nan=False, width=32)
 )
 def test_blend_continues_position_and_velocity_and_then_lets_go(before, after, frames) -> None:  # type: ignore[no-untyped-def]
     out = blend_join(before, after, frames)
-    assert np.allclose(out[0], before[-1] + (before[-1] - before[-2]))  # where the motion was headed
-    if frames >= 3:  # the velocity carries over (up to the quintic's own curvature)
-        assert np.allclose(
-            out[1] - out[0],
-            before[-1] - before[-2],
-            atol=0.4 * np.abs(after).max() + 1.5 * np.abs(before).max(),
-        )
+    v_before = before[-1] - before[-2]
+    assert np.allclose(out[0], before[-1] + v_before)  # where the motion was headed
+    if frames >= 2:
+        # The velocity carries over, up to the quintic's curvature over one frame:
+        # |h0(1/n) - 1| <= 10/n³ of the gap and |n h1(1/n) - 1| <= 6/n² of the velocity mismatch.
+        gap = before[-1] + v_before - after[0]
+        vel = v_before - (after[1] - after[0])
+        bound = 6.0 / frames**2 * np.abs(vel) + 10.0 / frames**3 * np.abs(gap) + 1e-9
+        assert np.all(np.abs((out[1] - out[0]) - v_before) <= bound)
     assert np.allclose(out[frames:], after[frames:])
 
 
