@@ -273,6 +273,8 @@ class VirtualBus:
         ok = pkt.params == b"\x01\x44\x58\x4c\x22"
         if ok and abs(s.vel) > 0.5:
             return [self._status(s, CommError.RESULT_FAIL)]  # only while stopped
+        if ok:
+            s.clear_multi_turn()
         return [self._status(s, 0 if ok else CommError.DATA_RANGE)]
 
     def _sync_read(self, pkt: Packet) -> list[Reply]:

@@ -7,6 +7,11 @@ Rules kept (X-series e-Manual):
   whole registers (Data Length Error 5); values outside a register's range give Data Range Error
   4, outside a limit set by another register (Goal Position vs. 48/52) Data Limit Error 6.
 * EEPROM (addresses below 64) is locked while Torque Enable is 1 (Access Error 7).
+* Indirect Data (224-251, 634-661) reads and writes the address its Indirect Address (168/578)
+  holds, with that register's rules.
+* Extended Position Control Mode (Operating Mode 4): Goal Position takes multi-turn values within
+  ±1,048,575 and ignores Min/Max Position Limit (52/48); CLEAR (Clear Multi-Turn) brings Present
+  Position back within one turn, only while the servo is stopped.
 * Hardware Error Status (70) latches faults; a status packet then carries the Alert bit (0x80).
   A fault whose bit is set in Shutdown (63) turns torque off, and only REBOOT clears it.
 * Bus Watchdog (98): with torque on, if no instruction packet arrives for 98 × 20 ms, the servo
@@ -30,9 +35,13 @@ from robodance.backends.dynamixel.protocol import ALERT, CommError, HardwareErro
 from robodance.backends.dynamixel.tables import ItemSpec, ModelSpec, Reg
 from robodance.limits import XSERIES_BAUDS
 
-__all__ = ["GoalWrite", "VirtualServo"]
+__all__ = ["EXTENDED_GOAL_MAX", "EXTENDED_POSITION_MODE", "GoalWrite", "VirtualServo"]
 
 _GOALS: Final = (Reg.GOAL_PWM, Reg.GOAL_CURRENT, Reg.GOAL_VELOCITY, Reg.GOAL_POSITION)
+#: Operating Mode (11) value of Extended Position Control Mode (multi-turn).
+EXTENDED_POSITION_MODE: Final = 4
+#: Goal Position range in Extended Position Control Mode, pulses (±256 turns of 4096).
+EXTENDED_GOAL_MAX: Final = 1_048_575
 #: Baud Rate register value -> bit/s (X-series e-Manual, Baud Rate (8)).
 BAUD_RATES: Final[dict[int, int]] = dict(enumerate(XSERIES_BAUDS))
 
@@ -195,31 +204,70 @@ class VirtualServo:
                 data[a - addr] = self.t[target] if target < len(self.t) else 0
         return CommError.NONE, bytes(data)
 
-    def check_write(self, addr: int, data: bytes) -> tuple[int, list[tuple[ItemSpec, int]]]:
-        """Validate a WRITE without applying it: (error number, [(register, value), ...])."""
+    def _indirect_target(self, a: int) -> int | None:
+        """The address Indirect Data byte ``a`` stands for (its Indirect Address), or None when
+        ``a`` is not an Indirect Data byte."""
+        for data_addr, addr_reg in self._indirect:
+            k = a - data_addr
+            if 0 <= k < self._ndata[data_addr]:
+                return int.from_bytes(self.t[addr_reg + 2 * k : addr_reg + 2 * k + 2], "little")
+        return None
+
+    def _resolve_indirect(self, addr: int, data: bytes) -> list[tuple[int, bytes]]:
+        """A WRITE as runs of (address, bytes) on the registers themselves: each Indirect Data
+        byte goes to the address in its Indirect Address (e-Manual, Indirect Address 168/578),
+        as reads already come from there. A write that touches no Indirect Data is one run."""
         end = addr + len(data)
-        if not data or end > len(self.t):
+        if not any(d < end and addr < d + self._ndata[d] for d, _ in self._indirect):
+            return [(addr, data)]
+        runs: list[tuple[int, bytearray]] = []
+        for k, byte in enumerate(data):
+            target = self._indirect_target(addr + k)
+            a = addr + k if target is None else target
+            if runs and runs[-1][0] + len(runs[-1][1]) == a:
+                runs[-1][1].append(byte)
+            else:
+                runs.append((a, bytearray([byte])))
+        return [(a, bytes(b)) for a, b in runs]
+
+    def check_write(self, addr: int, data: bytes) -> tuple[int, list[tuple[ItemSpec, int]]]:
+        """Validate a WRITE without applying it: (error number, [(register, value), ...]).
+        Writes through Indirect Data are checked (and later applied) at their mapped address."""
+        if not data or addr + len(data) > len(self.t):
             return CommError.ACCESS, []
         out: list[tuple[ItemSpec, int]] = []
+        for a, d in self._resolve_indirect(addr, data):
+            if self._indirect_target(a) is not None:
+                return CommError.ACCESS, []  # an Indirect Address pointing at Indirect Data
+            err = self._check_run(a, d, out)
+            if err:
+                return err, []
+        return CommError.NONE, out
+
+    def _check_run(self, addr: int, data: bytes, out: list[tuple[ItemSpec, int]]) -> int:
+        """Check one contiguous run of a WRITE, appending (register, value) to ``out``."""
+        end = addr + len(data)
+        if end > len(self.t):
+            return CommError.ACCESS
         a = addr
         torque = self.torque
         while a < end:
             it = self._start[a]
             if it is None:
-                return (CommError.DATA_LENGTH if self._cover[a] is not None else CommError.ACCESS), []
+                return CommError.DATA_LENGTH if self._cover[a] is not None else CommError.ACCESS
             if it.end > end:
-                return CommError.DATA_LENGTH, []
+                return CommError.DATA_LENGTH
             if not it.writable or (it.eeprom and torque):
-                return CommError.ACCESS, []
+                return CommError.ACCESS
             value = it.decode(int.from_bytes(data[a - addr : it.end - addr], "little"))
             err = self._check_value(it, value, out)
             if err:
                 if it.reg is Reg.GOAL_POSITION:
                     self._record_goal(value, False)
-                return err, []
+                return err
             out.append((it, value))
             a = it.end
-        return CommError.NONE, out
+        return CommError.NONE
 
     def _check_value(self, it: ItemSpec, value: int, pending: list[tuple[ItemSpec, int]]) -> int:
         if it.reg in _GOALS and self.watchdog_tripped:
@@ -237,6 +285,10 @@ class VirtualServo:
                     return v
             return self.get(reg)
 
+        if it.reg is Reg.GOAL_POSITION and current(Reg.OPERATING_MODE) == EXTENDED_POSITION_MODE:
+            # Extended Position Control Mode: multi-turn goals, and Min/Max Position Limit
+            # (52/48) are not used (e-Manual, Operating Mode (11) and Goal Position (116)).
+            return CommError.NONE if abs(value) <= EXTENDED_GOAL_MAX else CommError.DATA_RANGE
         if it.min_item is not None and value < current(it.min_item):
             return CommError.DATA_LIMIT
         if it.max_item is not None and value > current(it.max_item):
@@ -320,6 +372,25 @@ class VirtualServo:
             self.poke(Reg.BAUD_RATE, keep_baud)
         self.poke(Reg.FIRMWARE_VERSION, self.firmware)
         self.reboot()
+
+    def clear_multi_turn(self) -> None:
+        """CLEAR (Clear Multi-Turn): Present Position back within one turn (0 to resolution - 1),
+        the angle kept. Goal and trajectory move by the same whole turns, so the horn stays put."""
+        if self._stale:
+            self.refresh_present()
+        res = self.spec.resolution
+        shift = math.floor(round(self.pos) / res) * res
+        if shift == 0:
+            return
+        self.pos -= shift
+        self.traj -= shift
+        if self._time_based_start is not None:
+            t0, start, end = self._time_based_start
+            self._time_based_start = (t0, start - shift, end - shift)
+        it = self.spec[Reg.GOAL_POSITION]
+        goal = self._get(Reg.GOAL_POSITION) - shift
+        self.t[it.address : it.end] = it.encode(goal).to_bytes(it.size, "little")
+        self.refresh_present()
 
     def heard_packet(self, now: float) -> None:
         """Any instruction packet on the bus feeds the Bus Watchdog."""
