@@ -74,13 +74,15 @@ def bench_record(
     robot: Any, chor: Any, poses: Any | None, size: tuple[int, int], repeat: int = 2
 ) -> dict[str, Any]:
     """Best of ``repeat`` recordings (the machine is shared: the best run is the least disturbed)."""
-    from robodance.cli.sim_session import simulate
+    from robodance.session import SimOptions, simulate
 
     walls = []
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as tmp:
             res = simulate(
-                chor, robot, record=Path(tmp) / "v.mp4", size=size, poses=poses, from_first_pose=True
+                chor,
+                robot,
+                SimOptions(record=Path(tmp) / "v.mp4", size=size, poses=poses, from_first_pose=True),
             )
         walls.append(res.wall)
     wall = min(walls)

@@ -12,8 +12,10 @@ import pytest
 PKG = Path(__file__).resolve().parent.parent / "robodance"
 
 #: Which robodance packages each package may import (besides itself). Stage order follows the data
-#: flow: pose -> generate; pose -> retarget -> backends -> play -> cli; robot is the shared contract;
-#: limits (the ranges of every option) sits beside errors, under everything.
+#: flow: pose -> generate; pose -> retarget -> backends -> play -> session -> cli; robot is the shared
+#: contract;
+#: limits (the ranges of every option) sits beside errors, under everything. Nothing below cli
+#: imports cli (the session layer is for every front end: CLI, bench scripts, a studio).
 ALLOWED: dict[str, set[str]] = {
     "errors": set(),
     "limits": {"errors"},
@@ -29,6 +31,7 @@ ALLOWED: dict[str, set[str]] = {
     "backends": {"errors", "io", "limits", "progress", "pose", "robot", "telemetry", "video"},
     "play": {"errors", "backends", "limits", "robot", "telemetry"},
     "compose": {"errors", "io", "limits", "progress", "pose", "robot", "retarget", "generate", "music"},
+    "session": {"errors", "io", "limits", "backends", "music", "play", "pose", "robot", "telemetry", "video"},
 }
 
 #: Heavy third-party libraries and the module prefixes allowed to import them.
@@ -36,7 +39,7 @@ HEAVY: dict[str, tuple[str, ...]] = {
     "torch": ("generate.model", "generate.train", "generate.export", "generate.build_model", "cli.gen"),
     "onnx": ("generate.export",),
     "mujoco": ("robot.model", "robot.collision", "robot.torque", "robot.feasibility", "retarget",
-               "backends.sim", "backends.render", "backends.record", "backends.vbus.twin", "cli.sim_session"),
+               "backends.sim", "backends.render", "backends.record", "backends.vbus.twin", "session"),
     "mink": ("retarget",),
     "dynamixel_sdk": ("backends.dynamixel", "backends.vbus"),
     "serial": ("backends.dynamixel", "backends.vbus"),
@@ -71,6 +74,29 @@ def test_stage_imports_follow_the_data_flow(module: str) -> None:
             assert target in ALLOWED[own], (
                 f"robodance.{module} imports {imp}: {own} may not depend on {target}"
             )
+
+
+def test_nothing_but_the_cli_imports_the_cli() -> None:
+    for module, imports in MODULES.items():
+        if module.split(".")[0] in ("cli", "__main__"):
+            continue
+        assert not [i for i in imports if i.startswith("robodance.cli")], (
+            f"robodance.{module} imports the CLI"
+        )
+
+
+def test_bench_scripts_do_not_import_the_cli_internals() -> None:
+    """Bench scripts drive the library (robodance.session), as any front end would; running a
+    whole command through its public entry point (``robodance.cli.main``) is fine."""
+    for path in sorted((PKG.parent / "bench").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("robodance.cli"):
+                names = {a.name for a in node.names}
+                assert node.module == "robodance.cli" and names == {"main"}, (
+                    f"{path.name}: {node.module} {names}"
+                )
+            elif isinstance(node, ast.Import):
+                assert not [a for a in node.names if a.name.startswith("robodance.cli")], path.name
 
 
 @pytest.mark.parametrize("library", sorted(HEAVY))

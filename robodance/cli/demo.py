@@ -120,10 +120,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"      wrote the fixed dance to {chor_path}")
 
     # 4. play in simulation
-    from robodance.cli.sim_session import simulate
+    from robodance.session import SimOptions, simulate
 
-    res = simulate(chor, robot, record=video, size=size, poses=poses, from_first_pose=True,
-                   snapshot_at=chor.duration / 2 if args.frame else None)  # fmt: skip
+    res = simulate(chor, robot, SimOptions(record=video, size=size, poses=poses, from_first_pose=True,
+                                           snapshot_at=chor.duration / 2 if args.frame else None))  # fmt: skip
     rms = float(np.degrees(res.report.tracking_rms.max(initial=0.0)))
     w, h = res.video_size
     _step(4, f"played in simulation in {res.wall:.1f} s ({res.frames / max(res.wall, 1e-9):.0f} frames/s), "

@@ -120,10 +120,19 @@ def _generate(args: argparse.Namespace) -> int:
 
     inputs = [p for p in (args.model, args.prime) if p is not None]
     check_output_path(args.output, inputs=inputs, suffixes=(".npz",))  # a pose file, whatever the mode
-    if getattr(args, "music", None) is not None:  # a dance to a song: robodance/cli/music.py
+    if args.music is not None:  # a dance to a song: robodance/cli/music.py
         from robodance.cli.music import generate_to_music
+        from robodance.music.dance import SongDanceOptions
 
-        return generate_to_music(args)
+        if args.seconds is not None:
+            raise UsageError(
+                "--seconds and --music do not go together: a dance to a song is as long as the song"
+            )
+        options = SongDanceOptions(
+            bpm=args.bpm, thala=args.thala, prior=args.prior, seed=args.seed, temperature=args.temperature,
+            sigma_scale=args.sigma_scale, model=args.model, prime=args.prime, laya=args.laya, keep=tuple(args.keep),
+        )  # fmt: skip
+        return generate_to_music(Path(args.music), Path(args.output), options)
     if args.seconds is None:
         raise UsageError("generate: --seconds is required (or --music SONG for a dance as long as the song)")
     _positive("--seconds", args.seconds)

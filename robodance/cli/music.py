@@ -18,11 +18,13 @@ import logging
 import math
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from robodance.errors import UsageError
+
+if TYPE_CHECKING:
+    from robodance.music.dance import SongDanceOptions
 
 log = logging.getLogger(__name__)
 
@@ -252,111 +254,27 @@ def add_dance_options(p: Any) -> None:
     )
 
 
-def song_grid(args: argparse.Namespace, path: Path) -> tuple[Any, Any]:
-    """Decode ``path`` and find its beats from ``--bpm``/``--thala``/``--prior``: (Audio, BeatGrid)."""
-    from robodance.music.audio import load_audio
-    from robodance.music.beats import track_beats
-    from robodance.music.tap import check_bpm
-    from robodance.music.thala import get_thala
-
-    thala = get_thala(getattr(args, "thala", "adi"))
-    bpm = getattr(args, "bpm", None)
-    if bpm is not None:
-        check_bpm(bpm)
-    audio = load_audio(path)
-    grid = track_beats(audio, bpm=bpm, thala=thala, prior=getattr(args, "prior", "carnatic"))
-    log.info("%s: %.1f BPM, %d beats, %s thala, first sam at %.2f s", path.name, grid.tempo, grid.beats.size,
-             grid.thala, grid.downbeats[0] if grid.downbeats.size else float("nan"))  # fmt: skip
-    return audio, grid
-
-
-def music_dance(args: argparse.Namespace, path: Path, *, generator: Any = None) -> Any:
-    """A dance to the song at ``path`` from the flags (module :mod:`robodance.music.dance`).
-
-    Reads ``--bpm --thala --prior --seed --temperature --model --prime --laya --keep`` where the
-    command has them.
-    """
-    from robodance.music.align import parse_laya
-    from robodance.music.dance import dance_to_music, parse_keep, splice
-
-    keeps = [parse_keep(k) for k in getattr(args, "keep", []) or []]
-    laya = getattr(args, "laya", "auto")
-    parse_laya(laya)  # a bad --laya fails before the song is decoded
-    from robodance.pose.sequence import load_poses
-
-    kept_takes = []
-    for k in keeps:  # every kept take is read and its span checked before the song is analysed
-        kept = load_poses(k.path)
-        if k.end > kept.duration + 1e-6:
-            raise UsageError(
-                f"--keep {k.path}:{k.start:g}-{k.end:g}: the take is only {kept.duration:.2f} s long"
-            )
-        kept_takes.append(kept)
-    audio, grid = song_grid(args, path)
-    if generator is None:
-        from robodance.generate.runtime import Generator
-
-        generator = Generator.load(getattr(args, "model", None))
-    prime = None
-    if getattr(args, "prime", None) is not None:
-        from robodance.generate.runtime import load_prime
-
-        prime = load_prime(args.prime)
-    dance, report = dance_to_music(
-        grid, generator, seed=getattr(args, "seed", 0), temperature=getattr(args, "temperature", 1.0),
-        sigma_scale=getattr(args, "sigma_scale", 1.0), prime=prime, laya=laya, song=audio.describe(),
-    )  # fmt: skip
-    if report is not None:
-        log.info("strokes on %d of %d beats (%g per beat, stretch %.2f); beat alignment %.2f -> %.2f",
-                 report.beats_hit, report.beats, report.strokes_per_beat, report.stretch, report.bas_before,
-                 report.bas_after)  # fmt: skip
-    for k, kept in zip(keeps, kept_takes, strict=True):
-        song = kept.metadata.get("music", {}).get("song", {})
-        if song.get("sha256") and song["sha256"] != dance.metadata["music"]["song"].get("sha256"):
-            raise UsageError(f"{k.path}: was made for {song.get('name', 'another song')}, not {path.name}")
-        dance = splice(dance, kept, [(k.start, k.end)], fade=grid.period)
-    return dance
-
-
-def song_for_play(args: argparse.Namespace) -> Any:
-    """The song of ``play --music`` decoded for playback (44.1 kHz), or None; flag checks first."""
-    if getattr(args, "music", None) is None:
+def song_for_play(
+    music: Path | None, *, speed: float, bpm: float | None, thala: str, record: Path | None
+) -> Any:
+    """The song of ``play --music`` decoded for playback (44.1 kHz), or None; flag checks first
+    (``record``: the ``--sim`` video, whose format must carry sound)."""
+    if music is None:
         return None
     from robodance.music.audio import load_audio
 
-    if args.speed != 1.0:
+    if speed != 1.0:
         raise UsageError("--music plays the song at its own tempo; leave out --speed")
-    if getattr(args, "bpm", None) is not None:
+    if bpm is not None:
         from robodance.music.tap import check_bpm
 
-        check_bpm(args.bpm)
+        check_bpm(bpm)
     from robodance.music.thala import get_thala
 
-    get_thala(getattr(args, "thala", "adi"))  # used when a fresh dance is made; wrong either way
-    record = getattr(args, "record", None)
-    if args.sim and record is not None and Path(record).suffix.lower() != ".mp4":
+    get_thala(thala)  # used when a fresh dance is made; wrong either way
+    if record is not None and Path(record).suffix.lower() != ".mp4":
         raise UsageError(f"{record}: only an .mp4 can carry the music; record to .mp4 with --music")
-    return load_audio(args.music, rate=44100)
-
-
-@contextlib.contextmanager
-def music_clock(song: Any, telemetry: Any) -> Iterator[dict[str, Any]]:
-    """``play()`` keyword arguments for ``play --port --music``: an :class:`AudioClock` that starts
-    the song on the first dance tick, closed (sound stopped) on the way out; ``{}`` without a song."""
-    if song is None:
-        yield {}
-        return
-    from robodance.music.playback import AudioClock, song_starter
-    from robodance.telemetry import PHASES
-
-    with AudioClock(song) as clock:
-        if not clock.has_sound:
-            log.warning(
-                "no sound output here (install sounddevice and PortAudio for it): the dance keeps %s's "
-                "time on the wall clock; start the song yourself when the dance begins",
-                song.name,
-            )
-        yield {"clock": clock, "on_tick": song_starter(clock, telemetry.phase, PHASES.index("dance"))}
+    return load_audio(music, rate=44100)
 
 
 def add_generate_music_options(p: argparse.ArgumentParser) -> None:
@@ -373,30 +291,28 @@ def add_generate_music_options(p: argparse.ArgumentParser) -> None:
     add_dance_options(g)
 
 
-def generate_to_music(args: argparse.Namespace) -> int:
-    """``robodance generate --music SONG -o dance.npz``: checks the flags, makes and writes the dance."""
+def generate_to_music(song: Path, output: Path, options: SongDanceOptions) -> int:
+    """``robodance generate --music SONG -o dance.npz``: checks the options, makes and writes the
+    dance."""
     from robodance.io import check_input_file, check_output_path
+    from robodance.music.dance import dance_to_song
     from robodance.music.tap import check_bpm
     from robodance.pose.sequence import save_poses
 
-    if args.seconds is not None:
-        raise UsageError("--seconds and --music do not go together: a dance to a song is as long as the song")
-    temperature, sigma_scale = getattr(args, "temperature", 1.0), getattr(args, "sigma_scale", 1.0)
+    temperature, sigma_scale = options.temperature, options.sigma_scale
     if not (math.isfinite(temperature) and temperature > 0):
         raise UsageError(f"--temperature must be a number > 0, got {temperature:g}")
     if not (math.isfinite(sigma_scale) and sigma_scale >= 0):
         raise UsageError(f"--sigma-scale must be a number >= 0, got {sigma_scale:g}")
-    if args.bpm is not None:
-        check_bpm(args.bpm)
-    check_input_file(args.music, what="audio file")
-    inputs = [
-        p for p in (args.music, getattr(args, "model", None), getattr(args, "prime", None)) if p is not None
-    ]
-    check_output_path(args.output, inputs=inputs, suffixes=(".npz",))
-    dance = music_dance(args, Path(args.music))
-    save_poses(args.output, dance, inputs=tuple(inputs))
+    if options.bpm is not None:
+        check_bpm(options.bpm)
+    check_input_file(song, what="audio file")
+    inputs = [p for p in (song, options.model, options.prime) if p is not None]
+    check_output_path(output, inputs=inputs, suffixes=(".npz",))
+    dance = dance_to_song(song, options)
+    save_poses(output, dance, inputs=tuple(inputs))
     m = dance.metadata["music"]
-    print(f"wrote {args.output}: {dance.duration:.2f} s at {dance.fps:g} fps to {Path(args.music).name} "
+    print(f"wrote {output}: {dance.duration:.2f} s at {dance.fps:g} fps to {song.name} "
           f"({m['tempo']:.1f} BPM, {m['thala']} thala)")  # fmt: skip
     return 0
 

@@ -120,10 +120,11 @@ def load_dance(args: argparse.Namespace) -> tuple[Choreography, RobotConfig, obj
 
         if args.seconds <= 0:
             raise UsageError(f"--seconds must be > 0, got {args.seconds}")
-        if getattr(args, "music", None) is not None:  # a fresh dance to the song
-            from robodance.cli.music import music_dance
+        if args.music is not None:  # a fresh dance to the song
+            from robodance.music.dance import SongDanceOptions, dance_to_song
 
-            poses = music_dance(args, args.music)
+            options = SongDanceOptions(bpm=args.bpm, thala=args.thala, prior=args.prior, seed=args.seed)
+            poses = dance_to_song(args.music, options)
         else:
             poses = Generator.load().generate(seconds=args.seconds, seed=args.seed)
     else:
@@ -191,9 +192,11 @@ def run(args: argparse.Namespace) -> int:
         configure_gl()  # before anything imports mujoco: it picks the GL backend at import
     from robodance.cli.music import song_for_play, warn_if_other_song
 
-    args.song = song_for_play(args)  # --music: decoded (and its flags checked) before anything moves
+    # --music: decoded (and its flags checked) before anything moves
+    song = song_for_play(args.music, speed=args.speed, bpm=args.bpm, thala=args.thala,
+                         record=args.record if args.sim else None)  # fmt: skip
     chor, robot, poses = load_dance(args)
-    warn_if_other_song(poses, args.song)
+    warn_if_other_song(poses, song)
 
     from robodance.robot.feasibility import check_feasibility
 
@@ -211,17 +214,19 @@ def run(args: argparse.Namespace) -> int:
             )
         log.warning("playing an infeasible dance in simulation (--force): %s", report.summary())
     if args.sim:
-        return _play_sim(args, chor, robot, poses)
-    return _play_port(args, chor, robot)
+        return _play_sim(args, chor, robot, poses, song)
+    return _play_port(args, chor, robot, song)
 
 
-def _play_sim(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, poses: object | None) -> int:
+def _play_sim(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, poses: object | None,
+              song: Any) -> int:  # fmt: skip
     """Simulation branch: a viewer window where a display exists (unless --no-viewer), else (or
     also, with --record) an MP4 rendered offscreen; then telemetry and the tracking plot."""
     from robodance.backends.render import display_available, parse_size
     from robodance.io import check_output_path
-    from robodance.play import session_signals
+    from robodance.play import exit_status, session_signals
     from robodance.pose.sequence import PoseSequence
+    from robodance.session import VIDEO_FPS, SimOptions, simulate
 
     size = parse_size(args.size or "640x480")
     source = poses if isinstance(poses, PoseSequence) else None
@@ -237,27 +242,18 @@ def _play_sim(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, 
         record.parent.mkdir(parents=True, exist_ok=True)
         check_output_path(record)
         log.info("no display: recording to %s", record)
-    song = getattr(args, "song", None)
     if song is not None and record is None:
         log.warning("--music: the viewer plays no sound; add --record out.mp4 for a video with the song")
-    with session_signals():
-        return _sim_session(args, chor, robot, record, size, source, viewer)
-
-
-def _sim_session(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, record: Path | None,
-                 size: tuple[int, int], source: Any, viewer: bool) -> int:  # fmt: skip
-    from robodance.cli.sim_session import VIDEO_FPS, simulate
-    from robodance.play import exit_status
-
-    song = getattr(args, "song", None)
-    res = simulate(chor, robot, record=record, size=size, poses=source if args.side_by_side else None,
-                   audio=None if song is None else (song.samples, song.rate),
-                   viewer=viewer, speed=args.speed, go_home=args.home, telemetry_path=args.telemetry)  # fmt: skip
-    if args.telemetry is not None:
-        print(f"wrote {args.telemetry} ({len(res.telemetry)} ticks)")
-    if args.plot is not None:
-        res.telemetry.plot(args.plot, title=f"{robot.name} in simulation: commanded vs simulated")
-        print(f"wrote {args.plot}")
+    options = SimOptions(record=record, size=size, poses=source if args.side_by_side else None, viewer=viewer,
+                         speed=args.speed, go_home=args.home, telemetry_path=args.telemetry,
+                         audio=None if song is None else (song.samples, song.rate))  # fmt: skip
+    with session_signals():  # a second Ctrl-C must not cut the telemetry and plot short
+        res = simulate(chor, robot, options)
+        if args.telemetry is not None:
+            print(f"wrote {args.telemetry} ({len(res.telemetry)} ticks)")
+        if args.plot is not None:
+            res.telemetry.plot(args.plot, title=f"{robot.name} in simulation: commanded vs simulated")
+            print(f"wrote {args.plot}")
     rep = res.report
     how = "viewer closed" if res.viewer_closed else rep.stop_reason
     print(f"played {rep.dance_time:.1f} s of dance on {robot.name} in simulation ({how}); "
@@ -268,97 +264,22 @@ def _sim_session(args: argparse.Namespace, chor: Choreography, robot: RobotConfi
     return 0 if res.viewer_closed else exit_status(rep)
 
 
-def _play_port(args: argparse.Namespace, chor: Choreography, robot: RobotConfig) -> int:
-    """Hardware branch: the Dynamixel backend on ``--port``. Telemetry and the tracking plot are
-    written after every run, also one that ends in a fault (up to the fault)."""
-    from robodance.play import session_signals
+def _play_port(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, song: Any) -> int:
+    """Hardware branch: :func:`robodance.session.play_on_port` on ``--port``; telemetry and plot
+    go to ``--telemetry``/``--plot`` or ``out/<dance>-<time>.*`` (checked before anything moves)."""
+    from robodance.play import exit_status
+    from robodance.session import PortOptions, play_on_port, port_outputs
 
-    with session_signals():
-        return _play_port_session(args, chor, robot)
-
-
-def _play_port_session(args: argparse.Namespace, chor: Choreography, robot: RobotConfig) -> int:
-    from robodance.backends.dynamixel.backend import DynamixelBackend
-    from robodance.cli.music import music_clock
-    from robodance.errors import BusError
-    from robodance.play import PlayReport, exit_status, play
-    from robodance.telemetry import Telemetry
-
-    tel_path, plot_path = _port_outputs(args, chor)
-    backend = DynamixelBackend(robot, args.port, baud=args.baud)
-    tel = Telemetry(robot.joint_names)
-    report: PlayReport | None = None
-    saved = ""
-    try:
-        with backend, music_clock(getattr(args, "song", None), tel) as music:
-            report = play(chor, robot, backend, speed=args.speed, telemetry=tel, go_home=args.home,
-                          **music)  # fmt: skip
-    except BusError as e:
-        if len(tel) or tel.events:  # a fault at torque-on: no tick yet, but the fault is recorded
-            saved = _save_port_telemetry(tel, tel_path, plot_path, robot)
-        if not backend.was_armed:
-            if saved:  # a fault while arming: nothing moved, but say where the record went
-                raise BusError(f"{e}; {saved}") from None
-            raise  # nothing moved: the message says it all
-        how = "holding its pose" if robot.stop_policy == "hold" else "torque off"
-        lost = backend.unreached
-        if not lost:
-            state = f"robot stopped ({how})"
-        elif len(lost) == len(backend.ids):
-            state = "could not reach the servos to stop them: their Bus Watchdog stops them"
-        else:
-            state = (
-                f"robot stopped ({how}) but for servo {', '.join(map(str, lost))}, "
-                "which its Bus Watchdog stops"
-            )
-        raise BusError(f"{e}; {state}{'; ' + saved if saved else ''}") from None
-    except BaseException:
-        if len(tel) or tel.events:
-            _save_port_telemetry(tel, tel_path, plot_path, robot)
-        raise
-    saved = _save_port_telemetry(tel, tel_path, plot_path, robot)
+    stem = (args.file.name.split(".")[0] or "play") if args.file is not None else "play"
+    tel_path, plot_path = port_outputs(
+        stem, args.telemetry, args.plot, inputs=(args.file,) if args.file else ()
+    )
+    options = PortOptions(port=args.port, telemetry=tel_path, plot=plot_path, baud=args.baud, speed=args.speed,
+                          go_home=args.home, song=song)  # fmt: skip
+    res = play_on_port(chor, robot, options)
+    report = res.report
     print(
         f"played {report.dance_time:.1f} s of dance on {robot.name} ({report.stop_reason}); "
-        f"tracking error max {np.degrees(report.tracking_rms.max(initial=0.0)):.2f}° RMS; {saved}"
+        f"tracking error max {np.degrees(report.tracking_rms.max(initial=0.0)):.2f}° RMS; {res.saved}"
     )
     return exit_status(report)
-
-
-def _save_port_telemetry(tel: Any, tel_path: Path, plot_path: Path, robot: RobotConfig) -> str:
-    """Save telemetry and plot; returns "telemetry in A, plot in B" (a failure to plot is logged,
-    never hides the run's own outcome)."""
-    for path in (tel_path, plot_path):
-        path.parent.mkdir(parents=True, exist_ok=True)  # the default out/ is made only now
-    tel.save(tel_path)
-    try:
-        tel.plot(plot_path, title=f"{robot.name}: commanded vs measured")
-    except Exception as e:  # matplotlib trouble must not mask a bus fault
-        log.warning("could not draw %s: %s", plot_path, e)
-        return f"telemetry in {tel_path}"
-    return f"telemetry in {tel_path}, plot in {plot_path}"
-
-
-def _port_outputs(args: argparse.Namespace, chor: Choreography) -> tuple[Path, Path]:
-    """Telemetry and plot paths of a hardware play: the flags, else ``out/<dance>-<time>.*``
-    (a new pair per run, so earlier runs stay for comparison). Checked before anything moves."""
-    import time
-
-    from robodance.io import check_output_path
-
-    stem = "play"
-    if args.file is not None:
-        stem = args.file.name.split(".")[0] or "play"
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    default_dir = Path("out")
-    tel: Path = args.telemetry or default_dir / f"{stem}-{stamp}.telemetry.npz"
-    plot: Path = args.plot or default_dir / f"{stem}-{stamp}.tracking.png"
-    for out in (tel, plot):  # the flags' formats were checked by check_outputs
-        if out.parent == default_dir and default_dir.exists() and not default_dir.is_dir():
-            raise OutputError(f"{default_dir}: is not a folder; give --telemetry and --plot paths")
-        if out.parent == default_dir and not default_dir.is_dir():
-            # Made only when there is something to write: a run refused at the port leaves no
-            # empty folder behind. Check now that it can be made.
-            check_output_path(default_dir, allow_dir=True)
-            continue
-        check_output_path(out, inputs=[args.file] if args.file else [])
-    return tel, plot

@@ -26,6 +26,7 @@ import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -35,7 +36,16 @@ from robodance.music.align import DWELL, AlignReport, align_to_grid
 from robodance.music.beats import BeatGrid
 from robodance.pose.sequence import PoseSequence
 
-__all__ = ["GeneratorLike", "KeepSpan", "dance_to_music", "parse_keep", "splice"]
+__all__ = [
+    "GeneratorLike",
+    "KeepSpan",
+    "SongDanceOptions",
+    "dance_to_music",
+    "dance_to_song",
+    "parse_keep",
+    "song_grid",
+    "splice",
+]
 
 log = logging.getLogger(__name__)
 
@@ -186,3 +196,97 @@ def splice(
     )
     kept_note = [{"start": float(s), "end": float(e)} for s, e in spans]
     return new.with_(keypoints=kp, metadata={**new.metadata, "kept": kept_note})
+
+
+@dataclass(frozen=True)
+class SongDanceOptions:
+    """How to make a dance to a song (``generate --music``, ``play --music`` with no FILE).
+
+    Attributes:
+        bpm: The song's tempo if the detected one is wrong (30-300), else None.
+        thala: The rhythmic cycle (see :mod:`robodance.music.thala`).
+        prior: Tempo prior of the beat tracker (``carnatic`` or ``western``).
+        seed: Random seed of the generator.
+        temperature: Mixture temperature, > 0.
+        sigma_scale: Factor on every mixture sigma, >= 0.
+        model: A generator model (.onnx) other than the shipped one.
+        prime: A pose file whose start primes the generator.
+        laya: Strokes per beat (``auto``, ``half``, ``first``, ``second``, ``third``).
+        keep: ``FILE:START-END`` spans of earlier dances to this song to keep (song time, s).
+    """
+
+    bpm: float | None = None
+    thala: str = "adi"
+    prior: str = "carnatic"
+    seed: int = 0
+    temperature: float = 1.0
+    sigma_scale: float = 1.0
+    model: str | Path | None = None
+    prime: str | Path | None = None
+    laya: str = "auto"
+    keep: tuple[str, ...] = ()
+
+
+def song_grid(path: Path, *, bpm: float | None = None, thala: str = "adi",
+              prior: str = "carnatic") -> tuple[Any, BeatGrid]:  # fmt: skip
+    """Decode the song at ``path`` and find its beats: (Audio, BeatGrid)."""
+    from robodance.music.audio import load_audio
+    from robodance.music.beats import track_beats
+    from robodance.music.tap import check_bpm
+    from robodance.music.thala import get_thala
+
+    cycle = get_thala(thala)
+    if bpm is not None:
+        check_bpm(bpm)
+    audio = load_audio(path)
+    grid = track_beats(audio, bpm=bpm, thala=cycle, prior=prior)
+    log.info("%s: %.1f BPM, %d beats, %s thala, first sam at %.2f s", path.name, grid.tempo, grid.beats.size,
+             grid.thala, grid.downbeats[0] if grid.downbeats.size else float("nan"))  # fmt: skip
+    return audio, grid
+
+
+def dance_to_song(path: Path, options: SongDanceOptions, *, generator: Any = None) -> PoseSequence:
+    """A dance to the song at ``path``: beats found (:func:`song_grid`), strokes generated and
+    aligned (:func:`dance_to_music`), the ``keep`` spans of earlier takes spliced in.
+
+    ``generator`` defaults to the model of ``options.model`` (or the shipped one). Bad options
+    (an unknown laya, a kept span longer than its take, a take made for another song) fail
+    before the song is analysed where they can.
+    """
+    from robodance.music.align import parse_laya
+    from robodance.pose.sequence import load_poses
+
+    keeps = [parse_keep(k) for k in options.keep]
+    parse_laya(options.laya)  # a bad --laya fails before the song is decoded
+    kept_takes = []
+    for k in keeps:  # every kept take is read and its span checked before the song is analysed
+        kept = load_poses(k.path)
+        if k.end > kept.duration + 1e-6:
+            raise UsageError(
+                f"--keep {k.path}:{k.start:g}-{k.end:g}: the take is only {kept.duration:.2f} s long"
+            )
+        kept_takes.append(kept)
+    audio, grid = song_grid(path, bpm=options.bpm, thala=options.thala, prior=options.prior)
+    if generator is None:
+        from robodance.generate.runtime import Generator
+
+        generator = Generator.load(options.model)
+    prime = None
+    if options.prime is not None:
+        from robodance.generate.runtime import load_prime
+
+        prime = load_prime(options.prime)
+    dance, report = dance_to_music(
+        grid, generator, seed=options.seed, temperature=options.temperature, sigma_scale=options.sigma_scale,
+        prime=prime, laya=options.laya, song=audio.describe(),
+    )  # fmt: skip
+    if report is not None:
+        log.info("strokes on %d of %d beats (%g per beat, stretch %.2f); beat alignment %.2f -> %.2f",
+                 report.beats_hit, report.beats, report.strokes_per_beat, report.stretch, report.bas_before,
+                 report.bas_after)  # fmt: skip
+    for k, kept in zip(keeps, kept_takes, strict=True):
+        song = kept.metadata.get("music", {}).get("song", {})
+        if song.get("sha256") and song["sha256"] != dance.metadata["music"]["song"].get("sha256"):
+            raise UsageError(f"{k.path}: was made for {song.get('name', 'another song')}, not {path.name}")
+        dance = splice(dance, kept, [(k.start, k.end)], fade=grid.period)
+    return dance

@@ -14,8 +14,12 @@ SOURCES = [
     REPO / "robodance" / "cli" / "hardware.py",
     REPO / "robodance" / "backends" / "vbus" / "faults.py",
 ]
-#: In cli/play.py only the hardware branch is ours (the rest is the simulation's).
-PLAY_FUNCS = {"_play_port", "_play_port_session", "_port_outputs", "_save_port_telemetry"}
+#: In cli/play.py and robodance/session.py only the hardware branch is ours (the rest is the
+#: simulation's).
+PLAY_FUNCS = {
+    REPO / "robodance" / "cli" / "play.py": {"_play_port"},
+    REPO / "robodance" / "session.py": {"port_outputs", "play_on_port", "_play_on_port", "_save_telemetry"},
+}
 ERRORS = {"BusError", "UsageError", "ConfigError", "InfeasibleError", "OutputError"}
 
 
@@ -71,10 +75,10 @@ def all_messages() -> list[str]:
                 n for n in tree.body if not (isinstance(n, ast.FunctionDef) and n.name in TABLE_FILE_FUNCS)
             ]
         msgs += _messages(tree)
-    play = ast.parse((REPO / "robodance" / "cli" / "play.py").read_text())
-    for node in play.body:
-        if isinstance(node, ast.FunctionDef) and node.name in PLAY_FUNCS:
-            msgs += _messages(node)
+    for path, funcs in PLAY_FUNCS.items():
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.FunctionDef) and node.name in funcs:
+                msgs += _messages(node)
     return sorted(set(msgs))
 
 

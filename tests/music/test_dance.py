@@ -105,21 +105,21 @@ def test_splice_refuses_what_does_not_fit() -> None:
 
 @pytest.mark.xdist_group("music")
 def test_music_dance_from_flags_with_a_kept_part(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    import argparse
+    from dataclasses import replace
 
-    from robodance.cli.music import music_dance
     from robodance.music.audio import save_audio
     from robodance.music.clicks import click_track
+    from robodance.music.dance import SongDanceOptions, dance_to_song
     from robodance.pose.sequence import save_poses
 
     synth = click_track(96, 12.0, offset=0.4)
     song = save_audio(tmp_path / "song.wav", synth.samples, synth.rate)
-    args = argparse.Namespace(bpm=None, thala="adi", prior="carnatic", seed=1, laya="auto", keep=[])
-    take1 = music_dance(args, song, generator=StrokeGenerator(True))
+    args = SongDanceOptions(bpm=None, thala="adi", prior="carnatic", seed=1, laya="auto", keep=())
+    take1 = dance_to_song(song, args, generator=StrokeGenerator(True))
     assert take1.num_frames == round(12.0 * 30) and abs(take1.metadata["music"]["tempo"] - 96) < 1
     save_poses(tmp_path / "take1.npz", take1)
-    args.seed, args.keep = 2, [f"{tmp_path / 'take1.npz'}:4-8"]
-    take2 = music_dance(args, song, generator=StrokeGenerator(True))
+    args = replace(args, seed=2, keep=(f"{tmp_path / 'take1.npz'}:4-8",))
+    take2 = dance_to_song(song, args, generator=StrokeGenerator(True))
     np.testing.assert_allclose(
         take2.keypoints[130:230], take1.keypoints[130:230], atol=1e-6
     )  # 4.33-7.67 s kept
@@ -127,9 +127,9 @@ def test_music_dance_from_flags_with_a_kept_part(tmp_path) -> None:  # type: ign
     # A take made for another song is refused.
     other = take1.with_(metadata={**take1.metadata, "music": {"song": {"name": "b.wav", "sha256": "0" * 64}}})
     save_poses(tmp_path / "other.npz", other)
-    args.keep = [f"{tmp_path / 'other.npz'}:1-2"]
+    args = replace(args, keep=(f"{tmp_path / 'other.npz'}:1-2",))
     with pytest.raises(UsageError, match=r"other\.npz: was made for b\.wav, not song\.wav"):
-        music_dance(args, song, generator=StrokeGenerator(True))
-    args.keep, args.laya = [], "fifth"
+        dance_to_song(song, args, generator=StrokeGenerator(True))
+    args = replace(args, keep=(), laya="fifth")
     with pytest.raises(UsageError, match="unknown laya 'fifth'"):
-        music_dance(args, song, generator=StrokeGenerator(True))
+        dance_to_song(song, args, generator=StrokeGenerator(True))
