@@ -13,9 +13,8 @@ PKG = Path(__file__).resolve().parent.parent / "robodance"
 
 #: Which robodance packages each package may import (besides itself). Stage order follows the data
 #: flow: pose -> generate; pose -> retarget -> backends -> play -> session -> cli; robot is the shared
-#: contract;
-#: limits (the ranges of every option) sits beside errors, under everything. Nothing below cli
-#: imports cli (the session layer is for every front end: CLI, bench scripts, a studio).
+#: contract; limits (the ranges of every option) sits beside errors, under everything. Nothing
+#: below cli imports cli (the session layer is for every front end: CLI, bench scripts, a studio).
 ALLOWED: dict[str, set[str]] = {
     "errors": set(),
     "limits": {"errors"},
