@@ -23,6 +23,8 @@ from robodance.errors import UsageError
 __all__ = [
     "BPM",
     "DANCE_SECONDS",
+    "EVAL_SAMPLES",
+    "FILTER_WINDOW",
     "FPS",
     "MEMORY_BUDGET_ENV",
     "SPEED",
@@ -113,6 +115,11 @@ SPEED: Final = Range("tempo factor", 0.05, 20.0, why="1/20 to 20 times the dance
 #: Tempo: 30 BPM is a 2 s beat, slower than any vilamba kala; 300 BPM a 0.2 s beat, faster than
 #: a druta kala akshara.
 BPM: Final = Range("tempo", 30.0, 300.0, "BPM", why="a 2 s to a 0.2 s beat")
+
+#: Window of a running filter over frames (outlier median, Savitzky-Golay).
+FILTER_WINDOW: Final = Range("filter window", 3, 1001, "frames", why="over half a minute at 30 fps")
+#: Generated dances per model in an evaluation.
+EVAL_SAMPLES: Final = Range("number of generated dances", 1, 1000)
 
 #: Every rate an X-series servo's Baud Rate (8) register can select, in register order (0..7).
 XSERIES_BAUDS: Final[tuple[int, ...]] = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000,

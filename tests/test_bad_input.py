@@ -86,9 +86,15 @@ def _refused(cli: Cli, tmp_path: Path, args: list[object], *needles: str) -> str
         (["play", "{chor}", "--port", "/dev/null", "--speed", "1e-9"], ["--speed", "1e-09", "between 0.05 and 20"]),
         (["generate", "--seconds", "2", "--bpm", "1e9", "-o", "g.npz"], ["--bpm", "between 30 and 300 BPM"]),
         (["vbus", "--baud", "12345"], ["--baud 12345", "no Dynamixel runs at that rate", "57600", "1000000"]),
+        (["poses", "clean", "{poses}", "-o", "c.npz", "--outlier-window", "1000000001"],
+         ["--outlier-window", "between 3 and 1001 frames"]),
+        (["poses", "clean", "{poses}", "-o", "c.npz", "--smooth", "savgol", "--savgol-window", "1000000001"],
+         ["--savgol-window", "between 3 and 1001 frames"]),
+        (["evaluate", "--real", "{poses}", "--samples", "1000000000"], ["--samples", "between 1 and 1000"]),
     ],
     ids=["poses-clean-fps", "poses-show-fps", "generate-seconds", "evaluate-seconds", "play-sim-seconds",
-         "check-speed", "play-sim-speed", "play-port-speed", "generate-bpm", "vbus-baud"],
+         "check-speed", "play-sim-speed", "play-port-speed", "generate-bpm", "vbus-baud", "outlier-window",
+         "savgol-window", "evaluate-samples"],
 )  # fmt: skip
 def test_absurd_sizes_are_refused_up_front(
     cli: Cli, tmp_path: Path, poses_file: Path, chor_file: Path, args: list[str], needles: list[str]
@@ -119,6 +125,18 @@ def test_memory_budget_of_a_slow_feasibility_check(
     _refused(
         cli, tmp_path, ["check", chor_file, "--speed", "0.05"], "speed 0.05", "20 s of play", "of memory"
     )
+
+
+def test_memory_budget_of_a_wide_outlier_window(monkeypatch: pytest.MonkeyPatch) -> None:
+    from robodance.pose.clean import reject_outliers
+
+    monkeypatch.setenv(limits.MEMORY_BUDGET_ENV, str(1 / 1024))
+    with pytest.raises(
+        UsageError, match=r"outlier window 1001 \(60 frames\) needs about 1\d\.\d MiB of memory"
+    ):
+        reject_outliers(wave_sequence(60), window=1001)
+    monkeypatch.setenv(limits.MEMORY_BUDGET_ENV, "1")
+    assert reject_outliers(wave_sequence(60), window=1001).num_frames == 60
 
 
 def test_ranges_agree_between_cli_and_library() -> None:

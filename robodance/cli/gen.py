@@ -17,7 +17,7 @@ from typing import Any
 
 from robodance.errors import OutputError, UsageError
 from robodance.generate.presets import PRESETS
-from robodance.limits import BPM, DANCE_SECONDS
+from robodance.limits import BPM, DANCE_SECONDS, EVAL_SAMPLES
 
 log = logging.getLogger("robodance.cli.gen")
 
@@ -169,6 +169,7 @@ def _generate(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     if args.samples < 1:
         raise UsageError(f"--samples must be >= 1, got {args.samples}")
+    EVAL_SAMPLES.check(args.samples, "--samples")
     _positive("--seconds", args.seconds)
     DANCE_SECONDS.check(args.seconds, "--seconds")
     _positive("--window", args.window)

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from robodance.errors import OutputError, UsageError
-from robodance.limits import FPS
+from robodance.limits import FILTER_WINDOW, FPS
 
 log = logging.getLogger(__name__)
 
@@ -477,6 +477,8 @@ def cmd_clean(args: argparse.Namespace) -> int:
     if args.output.suffix.lower() != ".npz":
         raise OutputError(f"{args.output}: output pose file must end in .npz")
     check_output_path(args.output, inputs=[args.input])
+    FILTER_WINDOW.check(args.outlier_window, "--outlier-window")
+    FILTER_WINDOW.check(args.savgol_window, "--savgol-window")
     seq = load_sequence(args.input)
     out = clean(
         seq,

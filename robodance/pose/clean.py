@@ -212,6 +212,8 @@ def reject_outliers(poses: PoseSequence, window: int = 5, max_deviation: float =
         log.info("%s: no torso or shoulders to size the body; outliers not checked", _name(poses))
         return poses
     values = np.where(present[..., None], xy, np.nan)
+    # The sorted windows (T, 18, 2, W) float64 and their NaN mask are the peak.
+    check_memory(9.0 * values.size * window, f"outlier window {window} ({poses.num_frames} frames)")
     med, n = _nan_median_filter(values, window)
     dev = np.linalg.norm(xy - med, axis=-1)  # (T, 18)
     outlier = present & (n[..., 0] >= 3) & (dev > max_deviation * scale)

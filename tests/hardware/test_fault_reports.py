@@ -1,6 +1,7 @@
-"""How faults are reported (issue 10, section 2): the exit status of SIGTERM, a short line for
-one fault on many servos, noise told apart from silence, and the record kept whatever happens
-(a fault while arming, a second Ctrl-C just after the first)."""
+"""How faults are reported (issue 10, section 2): a short line for one fault on many servos,
+noise told apart from silence, and the record kept whatever happens (a fault while arming, a
+second Ctrl-C just after the first). SIGTERM's exit status is tested beside Ctrl-C's in
+test_subprocess.py."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import pytest
 from robodance.backends.vbus import VBus, parse_fault
 from robodance.play import summarize_errors
 from robodance.robot.config import RobotConfig
-from tests.hardware.test_subprocess import _run, _wait_armed
+from tests.hardware.test_subprocess import armed_play
 
 pytestmark = pytest.mark.xdist_group("serial")
 
@@ -29,25 +30,11 @@ def _last_error(err: str) -> str:
     return lines[-1]
 
 
-def test_sigterm_exits_143_after_stopping_the_robot(
-    robot: RobotConfig, make_vbus: Callable[..., VBus], dance_file: Callable[..., Path]
-) -> None:
-    vb = make_vbus(robot, timing=True)
-    p = _run("free", "play", dance_file(4.0), "--port", vb.port, "--telemetry", "t.npz", "--plot", "t.png")
-    _wait_armed(vb, 0.5)
-    p.send_signal(signal.SIGTERM)
-    out, err = p.communicate(timeout=120)
-    assert p.returncode == 143, err  # 128 + 15, as a shell reports a process ended by SIGTERM
-    assert "(terminated)" in out and Path("t.npz").exists() and Path("t.png").exists()
-    assert all(vb.torques().values())  # hold policy, as for Ctrl-C
-
-
 def test_second_ctrl_c_just_after_the_first_keeps_telemetry_and_plot(
     robot: RobotConfig, make_vbus: Callable[..., VBus], dance_file: Callable[..., Path]
 ) -> None:
     vb = make_vbus(robot, timing=True)
-    p = _run("free", "play", dance_file(4.0), "--port", vb.port, "--telemetry", "t.npz", "--plot", "t.png")
-    _wait_armed(vb, 0.5)
+    p = armed_play(vb, dance_file(4.0))
     p.send_signal(signal.SIGINT)
     time.sleep(0.05)
     p.send_signal(signal.SIGINT)

@@ -64,16 +64,26 @@ def _wait_armed(vb: VBus, after: float, timeout: float = 60.0) -> None:
         time.sleep(0.01)
 
 
-def test_ctrl_c_stops_by_the_policy_and_keeps_telemetry(
-    robot: RobotConfig, make_vbus: Callable[..., VBus], dance_file: Callable[..., Path]
-) -> None:
-    vb = make_vbus(robot, timing=True)
-    p = _run("free", "play", dance_file(4.0), "--port", vb.port, "--telemetry", "t.npz", "--plot", "t.png")
+def armed_play(vb: VBus, dance: Path) -> subprocess.Popen[str]:
+    """``play DANCE --port`` in a child, returned once the dance has run 0.5 s past torque-on."""
+    p = _run("free", "play", dance, "--port", vb.port, "--telemetry", "t.npz", "--plot", "t.png")
     _wait_armed(vb, 0.5)
-    p.send_signal(signal.SIGINT)
+    return p
+
+
+@pytest.mark.parametrize(
+    ("sig", "status", "reason"), [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")]
+)
+def test_ctrl_c_stops_by_the_policy_and_keeps_telemetry(
+    robot: RobotConfig, make_vbus: Callable[..., VBus], dance_file: Callable[..., Path], sig: int, status: int,
+    reason: str,
+) -> None:  # fmt: skip
+    vb = make_vbus(robot, timing=True)
+    p = armed_play(vb, dance_file(4.0))
+    p.send_signal(sig)
     out, err = p.communicate(timeout=120)
-    assert p.returncode == 130, err
-    assert "(interrupted)" in out and Path("t.npz").exists()
+    assert p.returncode == status, err  # 128 + the signal's number, as a shell reports it
+    assert f"({reason})" in out and Path("t.npz").exists() and Path("t.png").exists()
     assert all(vb.torques().values())  # hold
     assert all(s.get(Reg.BUS_WATCHDOG) == 0 for s in vb.bus.servos.values())
 
@@ -82,9 +92,8 @@ def test_frozen_host_is_stopped_by_the_watchdog(
     robot: RobotConfig, make_vbus: Callable[..., VBus], dance_file: Callable[..., Path]
 ) -> None:
     vb = make_vbus(robot, timing=True)
-    p = _run("free", "play", dance_file(4.0), "--port", vb.port, "--telemetry", "t.npz", "--plot", "t.png")
+    p = armed_play(vb, dance_file(4.0))
     try:
-        _wait_armed(vb, 0.5)
         os.kill(p.pid, signal.SIGSTOP)  # the host freezes mid-dance
         time.sleep(0.4)
         servos = list(vb.bus.servos.values())
