@@ -20,7 +20,15 @@ from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / "bench" / "results"
-SHARED_DATA = REPO.parent / "shared" / "data" / "bharatanatyam-kinect"
+#: ``shared/`` beside the checkout (``/work/main``) or beside the folder of worktrees (``/work/wt/<name>``).
+SHARED_DATA = next(
+    (
+        d
+        for d in (p / "shared" / "data" / "bharatanatyam-kinect" for p in (REPO.parent, REPO.parent.parent))
+        if d.exists()
+    ),
+    REPO.parent / "shared" / "data" / "bharatanatyam-kinect",
+)
 
 
 def machine() -> str:

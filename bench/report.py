@@ -9,7 +9,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import REPO, RESULTS
 
 #: Section order in the report; sections not listed follow alphabetically.
-ORDER = ("poses", "corpus", "generate", "retarget", "feasibility", "sim", "hardware", "firmware", "music")
+ORDER = (
+    "poses",
+    "corpus",
+    "generate",
+    "retarget",
+    "depth",
+    "depth-input",
+    "feasibility",
+    "sim",
+    "hardware",
+    "firmware",
+    "music",
+)
 
 HEADER = """# Benchmarks
 

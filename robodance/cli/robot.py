@@ -87,12 +87,15 @@ def _parse_value(text: str) -> Any:
 
 
 def _parse_sets(items: list[str]) -> dict[str, Any]:
+    from robodance.retarget.pipeline import DEFAULT_OPTIONS
+
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
             raise UsageError(f"--set takes KEY=VALUE, got {item!r}")
-        out[key.strip()] = _parse_value(value)
+        words = isinstance(DEFAULT_OPTIONS.get(key.strip()), str)  # e.g. depth=prior
+        out[key.strip()] = value.strip() if words else _parse_value(value)
     return out
 
 

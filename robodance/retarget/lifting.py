@@ -6,7 +6,9 @@ uncalibrated image", CVIU 2000): a bone of true length ℓ whose image is the 2-
 ``|depth| = sqrt(ℓ² − |p|²)``. The dancer's bone lengths are *self-calibrated* from the sequence
 (the 98th percentile of each bone's image length, pooled over both sides: every bone lies almost
 parallel to the image at least now and then), so no camera intrinsics or body height are needed.
-The sign of the depth is a prior: "in front" (toward the camera), right for most dance.
+The sign of the depth is a prior: "in front" (toward the camera), right for most dance. Where the
+input has 3-D points (``keypoints_3d``: every BVH import, the corpus), they give each bone's lean
+out of the image instead (:func:`with_3d_depth`); the image direction still comes from the 2-D.
 
 Coordinates: the **body plane** of the robot is its frontal y-z plane. A dancer facing the camera
 and a robot facing the camera agree when image right is the robot's +y (its left) and image up is
@@ -30,14 +32,25 @@ from robodance.retarget.filters import fill_gaps, one_euro, one_euro_zero_phase
 
 __all__ = [
     "BONES",
+    "DEPTH_SOURCES",
     "Bone",
     "LiftedPoses",
     "body_plane",
     "bone_directions",
     "calibrate_lengths",
+    "depth_from_3d",
     "lift",
     "prepare_keypoints",
+    "with_3d_depth",
 ]
+
+#: Where the depth of each bone comes from (the ``depth`` retarget option): ``auto`` uses the
+#: input's 3-D points where it has them and the prior elsewhere; ``3d`` insists on 3-D points;
+#: ``prior`` ignores them ("in front" foreshortening only).
+DEPTH_SOURCES: Final[tuple[str, ...]] = ("auto", "3d", "prior")
+#: A bone whose image is shorter than this fraction of its length points almost at the camera:
+#: its in-plane direction is noise, so the whole direction is taken from the 3-D points.
+_SHORT_IN_IMAGE: Final[float] = 0.15
 
 log = logging.getLogger(__name__)
 
@@ -211,6 +224,111 @@ def bone_directions(points: F64, lengths: dict[str, float], bones: tuple[Bone, .
     return out
 
 
+def robot_frame_3d(poses: PoseSequence, *, mirror: bool = False) -> F64 | None:
+    """(T, 18, 3) ``keypoints_3d`` in the robot frame (x toward the camera, y the robot's left =
+    image right, z up), or None without 3-D points. ``mirror`` as in :func:`body_plane`."""
+    if poses.keypoints_3d is None:
+        return None
+    k3 = poses.keypoints_3d.astype(np.float64)  # camera frame: x right, y up, z toward the camera
+    out = np.stack([k3[..., 2], k3[..., 0], k3[..., 1]], axis=-1)
+    if mirror:
+        out = out[:, MIRROR]
+        out[..., 1] = -out[..., 1]
+    return out
+
+
+def depth_from_3d(
+    poses: PoseSequence,
+    *,
+    confidence: float,
+    max_gap: int,
+    min_cutoff: float,
+    beta: float,
+    d_cutoff: float,
+    zero_phase: bool,
+    mirror: bool,
+    bones: tuple[Bone, ...] = BONES,
+) -> tuple[F64, Bool] | None:
+    """Each bone's 3-D direction from ``keypoints_3d``, gated, filled and filtered like the 2-D.
+
+    A keypoint counts where its confidence is at least ``confidence`` (the 3-D shares the 2-D's
+    mask); gaps up to ``max_gap`` frames are interpolated, and the One-Euro filter runs on the
+    points in shoulder widths, as :func:`prepare_keypoints` does for the image.
+
+    Returns:
+        ``(directions, known)``: (T, B, 3) unit bone directions in the robot frame and (T, B)
+        bool, where both ends were seen or filled within ``max_gap``; None without 3-D points.
+    """
+    pts = robot_frame_3d(poses, mirror=mirror)
+    if pts is None:
+        return None
+    conf = poses.confidence.astype(np.float64)
+    if mirror:
+        conf = conf[:, MIRROR]
+    good = conf >= confidence
+    t_count = pts.shape[0]
+    rs, ls = index_of("r_shoulder"), index_of("l_shoulder")
+    both = good[:, rs] & good[:, ls]
+    scale = float(np.median(np.linalg.norm(pts[both, rs] - pts[both, ls], axis=-1))) if both.any() else 1.0
+    scale = scale if scale > 1e-9 else 1.0
+    flat = pts.reshape(t_count, -1)
+    filled, usable = fill_gaps(flat, np.repeat(good, 3, axis=1), max_gap)
+    # Where a gap was longer than max_gap, fill_gaps held a value: that is not evidence.
+    near = np.zeros_like(good)
+    for k in range(good.shape[1]):
+        idx = np.flatnonzero(good[:, k])
+        if idx.size:
+            pos = np.searchsorted(idx, np.arange(t_count))
+            prev = idx[np.clip(pos - 1, 0, idx.size - 1)]
+            nxt = idx[np.clip(pos, 0, idx.size - 1)]
+            here = np.arange(t_count)
+            inside = (prev <= here) & (nxt >= here) & (nxt - prev <= max_gap + 1)
+            near[:, k] = good[:, k] | inside
+    if t_count > 1 and min_cutoff > 0:
+        filt = one_euro_zero_phase if zero_phase else one_euro
+        cols = np.flatnonzero(usable[0])
+        filled[:, cols] = scale * filt(
+            filled[:, cols] / scale, poses.fps, min_cutoff=min_cutoff, beta=beta, d_cutoff=d_cutoff
+        )
+    p3 = filled.reshape(t_count, -1, 3)
+    out = np.zeros((t_count, len(bones), 3))
+    known = np.zeros((t_count, len(bones)), dtype=bool)
+    for k, b in enumerate(bones):
+        p, c = index_of(b.parent), index_of(b.child)
+        v = p3[:, c] - p3[:, p]
+        n = np.linalg.norm(v, axis=-1)
+        ok = near[:, p] & near[:, c] & (n > 1e-9)
+        out[ok, k] = v[ok] / n[ok, None]
+        known[:, k] = ok
+    return out, known
+
+
+def with_3d_depth(directions: F64, points: F64, lengths: dict[str, float], from_3d: F64, known: Bool,
+                  bones: tuple[Bone, ...] = BONES) -> F64:  # fmt: skip
+    """Bone directions whose in-plane direction comes from the image and whose angle out of the
+    image plane comes from the 3-D points, where ``known``; elsewhere ``directions`` (the prior).
+
+    The image anchors the front view: the bone's image direction is kept exactly, and the 3-D
+    says how far it leans toward or away from the camera, ``u = (sin φ, cos φ · p/|p|)``. A bone
+    that points almost at the camera (image shorter than :data:`_SHORT_IN_IMAGE` of its length)
+    takes its whole direction from the 3-D points.
+    """
+    out = directions.copy()
+    for k, b in enumerate(bones):
+        p, c = index_of(b.parent), index_of(b.child)
+        img = points[:, c] - points[:, p]  # (T, 2) body plane
+        n = np.linalg.norm(img, axis=-1)
+        sin_phi = np.clip(from_3d[:, k, 0], -1.0, 1.0)
+        cos_phi = np.sqrt(1.0 - sin_phi**2)
+        use = known[:, k]
+        inplane = use & (n > _SHORT_IN_IMAGE * lengths[b.group])
+        out[inplane, k, 0] = sin_phi[inplane]
+        out[inplane, k, 1:] = cos_phi[inplane, None] * img[inplane] / n[inplane, None]
+        short = use & ~inplane
+        out[short, k] = from_3d[short, k]
+    return out
+
+
 @dataclass(frozen=True)
 class LiftedPoses:
     """The 3-D evidence the IK follows.
@@ -221,6 +339,8 @@ class LiftedPoses:
         lengths: Calibrated dancer bone lengths per group, input units.
         scale: Dancer shoulder width, input units.
         bones: The bones.
+        depth: Where the depth came from: ``"3d"`` (the input's 3-D points) or ``"prior"``.
+        depth_share: Share of the active bones' frames whose depth came from 3-D points.
     """
 
     directions: F64
@@ -228,6 +348,8 @@ class LiftedPoses:
     lengths: dict[str, float]
     scale: float
     bones: tuple[Bone, ...]
+    depth: str = "prior"
+    depth_share: float = 0.0
 
 
 def lift(
@@ -243,14 +365,23 @@ def lift(
     bones: tuple[Bone, ...] = BONES,
     proportional: dict[str, float] | None = None,
     where: str = "poses",
+    depth: str = "auto",
 ) -> LiftedPoses:
     """Gate, fill, filter, calibrate and lift ``poses`` to bone directions.
 
-    ``proportional`` is passed to :func:`calibrate_lengths`.
+    ``proportional`` is passed to :func:`calibrate_lengths`. ``depth`` (:data:`DEPTH_SOURCES`)
+    says whether the input's ``keypoints_3d`` give the bones' depth (:func:`with_3d_depth`).
 
     Raises:
-        FormatError: when neither arm has its shoulder, elbow and wrist seen at least once.
+        FormatError: when neither arm has its shoulder, elbow and wrist seen at least once, or
+            ``depth="3d"`` and the input has no 3-D points.
     """
+    if depth not in DEPTH_SOURCES:
+        raise ValueError(f"depth must be one of {', '.join(DEPTH_SOURCES)}, got {depth!r}")
+    if depth == "3d" and poses.keypoints_3d is None:
+        raise FormatError(
+            f"{where}: depth=3d, but the poses have no 3-D points (keypoints_3d); use depth=auto"
+        )
     points, good, usable, scale = prepare_keypoints(
         poses, confidence=confidence, max_gap=max_gap, min_cutoff=min_cutoff, beta=beta,
         d_cutoff=d_cutoff, zero_phase=zero_phase, mirror=mirror,
@@ -268,4 +399,15 @@ def lift(
                         "left" if side == "l" else "right")  # fmt: skip
     lengths = calibrate_lengths(points, good, scale, bones, proportional)
     active = np.array([bool(usable[index_of(b.parent)] and usable[index_of(b.child)]) for b in bones])
-    return LiftedPoses(bone_directions(points, lengths, bones), active, lengths, scale, bones)
+    directions = bone_directions(points, lengths, bones)
+    got = None if depth == "prior" else depth_from_3d(
+        poses, confidence=confidence, max_gap=max_gap, min_cutoff=min_cutoff, beta=beta, d_cutoff=d_cutoff,
+        zero_phase=zero_phase, mirror=mirror, bones=bones,
+    )  # fmt: skip
+    if got is None:
+        return LiftedPoses(directions, active, lengths, scale, bones)
+    from_3d, known = got
+    known &= active[None, :]
+    share = float(known.sum() / max(1, active.sum() * known.shape[0]))
+    directions = with_3d_depth(directions, points, lengths, from_3d, known, bones)
+    return LiftedPoses(directions, active, lengths, scale, bones, depth="3d", depth_share=share)

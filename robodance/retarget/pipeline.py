@@ -3,8 +3,10 @@
 Stages (``docs/retargeting.md`` has the maths and the measured accuracy):
 
 1. gate keypoints by confidence, fill short gaps, hold long ones; One-Euro filter (zero-phase);
-2. self-calibrate the dancer's bone lengths and lift each bone to a 3-D unit direction with an
-   "in front" foreshortening depth prior (:mod:`robodance.retarget.lifting`);
+2. self-calibrate the dancer's bone lengths and lift each bone to a 3-D unit direction: its image
+   direction from the 2-D, its lean out of the image from the input's 3-D points where it has
+   them (``depth="auto"``), else an "in front" foreshortening depth prior
+   (:mod:`robodance.retarget.lifting`);
 3. per frame, mink IK on the robot's own MJCF pulls each robot bone along the dancer's direction,
    with the robot's own lengths, within joint limits, speed limits and (optionally) self-collision
    (:mod:`robodance.retarget.ik`), warm-started from the previous frame; the head follows the
@@ -37,7 +39,7 @@ from robodance.progress import progress
 from robodance.retarget.branches import BranchSelector, find_chains
 from robodance.retarget.head import head_joints
 from robodance.retarget.ik import BoneIK, robot_bones
-from robodance.retarget.lifting import BONES, lift
+from robodance.retarget.lifting import BONES, DEPTH_SOURCES, lift
 from robodance.retarget.motion import ServoTracker
 from robodance.robot.choreo import Choreography
 from robodance.robot.config import RobotConfig
@@ -48,7 +50,9 @@ __all__ = ["DEFAULT_OPTIONS", "METHOD", "resolve_options", "retarget_poses"]
 
 log = logging.getLogger(__name__)
 
-METHOD: Final[str] = "robodance.retarget: bone directions with a foreshortening depth prior + mink IK"
+METHOD: Final[str] = (
+    "robodance.retarget: bone directions (image plane from 2-D; depth from 3-D points or a foreshortening prior) + mink IK"
+)
 
 #: A chain's IK is lost when its cost exceeds this many times the best pose of its atlas ...
 BRANCH_RATIO: Final[float] = 2.0
@@ -64,7 +68,9 @@ DEFAULT_OPTIONS: Final[dict[str, Any]] = {
     "d_cutoff": 1.0,  # Hz, One-Euro speed-estimate cutoff
     "zero_phase": True,  # run the One-Euro filter forward and backward (offline)
     "mirror": False,  # swap the dancer's left and right
+    "depth": "auto",  # bone depth from: auto (3-D points where the input has them, else the prior), 3d, prior
     "depth_weight": 0.3,  # weight of the depth prior against the image-plane components
+    "depth_weight_3d": 0.3,  # weight of the depth rows when the depth comes from 3-D points
     "posture_cost": 0.001,  # pull toward the neutral posture (home, clipped into the middle half of the range)
     "limit_cost": 0.05,  # limit avoidance: a joint at its limit costs like a bone this many rad off
     "limit_band": 0.15,  # rad; limit avoidance acts this close to each limit (at most a quarter of the range)
@@ -80,12 +86,22 @@ DEFAULT_OPTIONS: Final[dict[str, Any]] = {
     "verify": True,  # check the result with robodance.robot.feasibility (logs a warning if infeasible)
 }
 _TYPES: Final[dict[str, type | tuple[type, ...]]] = {
-    k: (bool if isinstance(v, bool) else int if isinstance(v, int) else (int, float))
+    k: (
+        bool
+        if isinstance(v, bool)
+        else str
+        if isinstance(v, str)
+        else int
+        if isinstance(v, int)
+        else (int, float)
+    )
     for k, v in DEFAULT_OPTIONS.items()
 }
+_CHOICES: Final[dict[str, tuple[str, ...]]] = {"depth": DEPTH_SOURCES}
 _RANGES: Final[dict[str, tuple[float, float]]] = {
     "confidence": (0.0, 1.0), "max_gap": (0.0, math.inf), "min_cutoff": (0.0, math.inf),
     "beta": (0.0, math.inf), "d_cutoff": (1e-6, math.inf), "depth_weight": (0.0, 10.0),
+    "depth_weight_3d": (0.0, 10.0),
     "posture_cost": (0.0, 10.0), "limit_cost": (0.0, 10.0), "limit_band": (0.0, 1.0),
     "branch_hold": (0.0, 60.0), "head_weight": (0.0, 10.0), "iterations": (1, 50),
     "first_iterations": (1, 1000), "speed_margin": (0.1, 1.0), "torque_margin": (0.0, 1.0),
@@ -102,6 +118,10 @@ def _check(
             raise error(f"{where}: unknown retarget option {key!r}; valid: {', '.join(DEFAULT_OPTIONS)}")
         typ = _TYPES[key]
         ok = isinstance(value, typ) and (typ is bool or not isinstance(value, bool))
+        if key in _CHOICES and value not in _CHOICES[key]:
+            raise error(
+                f"{where}: retarget option {key} must be one of {', '.join(_CHOICES[key])}, got {value!r}"
+            )
         if not ok:
             want = "true or false" if typ is bool else "an integer" if typ is int else "a number"
             raise error(f"{where}: retarget option {key} must be {want}, got {value!r}")
@@ -159,14 +179,16 @@ def retarget_poses(poses: PoseSequence, robot: RobotConfig, *, source_file: str 
         poses, confidence=opts["confidence"], max_gap=round(opts["max_gap"] * poses.fps),
         min_cutoff=opts["min_cutoff"], beta=opts["beta"], d_cutoff=opts["d_cutoff"],
         zero_phase=opts["zero_phase"], mirror=opts["mirror"], bones=BONES, proportional=proportional,
-        where=where,
+        where=where, depth=opts["depth"],
     )  # fmt: skip
+    # With 3-D points the depth rows are data, not a weak prior.
+    depth_weight = float(opts["depth_weight_3d"] if lifted.depth == "3d" else opts["depth_weight"])
     held = np.zeros(robot.num_joints, dtype=bool)  # joints of chains whose bones are never seen
     chains = find_chains(rm, bones)
     for chain in chains:
         if not any(lifted.active[bones[k].index] for k in chain.bones):
             held[chain.joints] = True
-    ik = BoneIK(rm, bones, depth_weight=opts["depth_weight"], posture_cost=opts["posture_cost"],
+    ik = BoneIK(rm, bones, depth_weight=depth_weight, posture_cost=opts["posture_cost"],
                 collision=opts["collision"], limit_margin=opts["limit_margin"],
                 limit_cost=opts["limit_cost"], limit_band=opts["limit_band"], held=held)  # fmt: skip
     dt = 1.0 / poses.fps
@@ -229,6 +251,7 @@ def retarget_poses(poses: PoseSequence, robot: RobotConfig, *, source_file: str 
         "bones": followed,
         "head_joints": list(head_joints(rm)),
         "dancer_bone_lengths": {k: round(v / lifted.scale, 4) for k, v in lifted.lengths.items()},
+        "depth": {"source": lifted.depth, "share_3d": round(lifted.depth_share, 4), "weight": depth_weight},
         "feasibility": feasibility,
     }
     if selector is not None:

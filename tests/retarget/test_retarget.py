@@ -144,8 +144,8 @@ def test_noisy_keypoints_still_match_the_image(robot: str) -> None:
 def test_options_are_validated() -> None:
     cfg = load_robot("marionette")
     poses = forward_keypoints(cfg, np.tile(cfg.home, (5, 1)), 30.0)
-    with pytest.raises(UsageError, match="unknown retarget option 'depth'; valid: confidence, max_gap"):
-        retarget_poses(poses, cfg, depth=1.0)
+    with pytest.raises(UsageError, match="unknown retarget option 'depht'; valid: confidence, max_gap"):
+        retarget_poses(poses, cfg, depht=1.0)
     with pytest.raises(UsageError, match="retarget option iterations must be an integer, got 2.5"):
         retarget_poses(poses, cfg, iterations=2.5)
     with pytest.raises(UsageError, match=r"retarget option confidence must lie in \[0, 1\], got 3"):
