@@ -18,6 +18,7 @@ __all__ = [
     "InfeasibleError",
     "ModelError",
     "OutputError",
+    "PlayFailed",
     "RobodanceError",
     "UsageError",
 ]
@@ -63,3 +64,11 @@ class InfeasibleError(RobodanceError):
 
 class BusError(RobodanceError):
     """A servo bus problem: port missing or busy, servo silent, wrong model, hardware error."""
+
+
+class PlayFailed(RobodanceError):
+    """A dance that ran but failed in simulation: the robot leaned past its limit, fell, or
+    touched the floor with something other than its feet or stand. Exit status 1: the input was
+    valid, the performance was not."""
+
+    exit_code: int = 1

@@ -7,8 +7,10 @@ conventions) do not apply. Each config joint maps to its MJCF joint and the posi
 that drives it (``robodance.robot.model.load_model``, which also checks the model against the
 config); the actuators model the servo (gain, force range, lag), see ``sim/robodancer/README.md``.
 
-Torque off (before :meth:`SimBackend.arm`, and after ``stop("relax")``) disables actuation, so the
-arms fall under gravity against the joints' damping, as an unpowered servo back-drives. The
+Torque off (before :meth:`SimBackend.arm`, and after ``stop("relax")``) disables the config
+joints' actuators, so the arms fall under gravity against the joints' damping, as an unpowered
+servo back-drives. Actuators of joints the config does not list (legs, a gripper) hold the
+reference keyframe throughout. The
 Dynamixel virtual bus uses this class as its digital twin: the constructor and the Backend
 methods are a stable interface.
 """
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING
@@ -25,7 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robodance.backends.base import JointState
-from robodance.errors import UsageError
+from robodance.errors import PlayFailed, UsageError
 from robodance.io import PathLike
 from robodance.robot.config import RobotConfig, StopPolicy
 
@@ -71,7 +74,7 @@ class SimBackend:
         if model_path is not None:
             rm = load_model(dataclasses.replace(robot, mjcf=Path(model_path).resolve()), scene=False)
         else:
-            rm = load_model(robot, scene=robot.scene is not None)
+            rm = load_model(robot, scene=True)  # the scene file, or one derived (floor, light, front camera)
         self.robot_model: RobotModel = rm
         self.path: Path = rm.path
         self.model: mujoco.MjModel = rm.model
@@ -85,8 +88,20 @@ class SimBackend:
         self._stopped: StopPolicy | None = None
         self._closed = False
         self._debt = 0.0  # s of requested time not yet stepped (dt not a multiple of timestep)
-        self._home_key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home")
+        self._home_key = rm.keyframe
+        self._held = rm.held_actuators
+        self._held_ctrl = rm.held_ctrl
+        # Torque off switches off the config's actuators only (their gains are zeroed): actuators
+        # of joints the config does not list (legs, grippers) keep holding the reference pose.
+        self._gain = self.model.actuator_gainprm[self._act].copy()
+        self._bias = self.model.actuator_biasprm[self._act].copy()
+        self._torque = True
+        self._root = self._floating_root()
+        self._ref_z = 0.0
+        self._ref_axis = np.array([0.0, 0.0, 1.0])
+        self._allowed: set[int] = set()
         self.reset()
+        self._reference_contacts()
 
     # -- state -------------------------------------------------------------------------------
 
@@ -97,19 +112,18 @@ class SimBackend:
 
     @property
     def torque_enabled(self) -> bool:
-        import mujoco
-
-        return not bool(self.model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        return self._torque
 
     def set_torque(self, on: bool) -> None:
-        """Enable (hold the present goal) or disable (go limp) every actuator."""
-        import mujoco
-
-        flag = int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        """Enable (hold the present goal) or disable (go limp) every config joint's actuator."""
+        m = self.model
         if on:
-            self.model.opt.disableflags &= ~flag
+            m.actuator_gainprm[self._act] = self._gain
+            m.actuator_biasprm[self._act] = self._bias
         else:
-            self.model.opt.disableflags |= flag
+            m.actuator_gainprm[self._act] = 0.0
+            m.actuator_biasprm[self._act] = 0.0
+        self._torque = on
 
     def reset(self, positions: F64 | None = None) -> None:
         """Back to time 0 at ``positions`` (J,) rad (default: the home pose), at rest, torque off.
@@ -131,6 +145,7 @@ class SimBackend:
         d.qpos[self._qpos] = q
         d.qvel[:] = 0.0
         d.ctrl[self._act] = q
+        d.ctrl[self._held] = self._held_ctrl
         self.set_torque(False)
         self._debt = 0.0
         self._stopped = None
@@ -164,6 +179,8 @@ class SimBackend:
             self._debt -= steps * self.model.opt.timestep
 
     def read_state(self) -> JointState:
+        if self._torque and self._stopped is None:
+            self._check_upright()
         d = self.data
         return JointState(
             positions=d.qpos[self._qpos].copy(),
@@ -201,6 +218,68 @@ class SimBackend:
         self.close()
 
     # -- helpers -----------------------------------------------------------------------------
+
+    def _floating_root(self) -> int:
+        """The body of the robot's free joint (its base), or -1 for a robot fixed to the world."""
+        import mujoco
+
+        m = self.model
+        for j in range(m.njnt):
+            if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE):
+                return int(m.jnt_bodyid[j])
+        return -1
+
+    def _reference_contacts(self) -> None:
+        """What may touch the floor: the geoms of the bodies that touch it at the reference pose
+        (after 0.2 s of settling with every actuator holding), and the base's height and up axis."""
+        import mujoco
+
+        m, d = self.model, self.data
+        saved = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), d.time)
+        self.set_torque(True)
+        d.ctrl[self._act] = d.qpos[self._qpos]
+        mujoco.mj_step(m, d, nstep=max(1, round(0.2 / m.opt.timestep)))
+        bodies = set()
+        for c in d.contact[: d.ncon]:
+            b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
+            if (b1 == 0) != (b2 == 0):
+                bodies.add(b2 if b1 == 0 else b1)
+        self._allowed = {g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in bodies}
+        if self._root >= 0:
+            self._ref_z = float(d.xpos[self._root, 2])
+            self._ref_axis = d.xmat[self._root].reshape(3, 3)[:, 2].copy()
+        d.qpos[:], d.qvel[:], d.ctrl[:], d.time = saved
+        self.set_torque(False)
+        mujoco.mj_forward(m, d)
+
+    def _check_upright(self) -> None:
+        """:class:`PlayFailed` when the base leans past ``max_tilt``, falls, or something other
+        than the feet (or stand) touches the floor."""
+        import mujoco
+
+        m, d = self.model, self.data
+        name = self.robot.name
+        if self._root >= 0:
+            axis = d.xmat[self._root].reshape(3, 3)[:, 2]
+            tilt = math.acos(max(-1.0, min(1.0, float(axis @ self._ref_axis))))
+            if tilt > self.robot.max_tilt:
+                raise PlayFailed(
+                    f"{name} leaned {math.degrees(tilt):.0f}° (limit {math.degrees(self.robot.max_tilt):.0f}°, "
+                    f"[robot] max_tilt) at t={self.time:.2f} s in simulation: the dance failed"
+                )
+            if float(d.xpos[self._root, 2]) < 0.5 * self._ref_z:
+                raise PlayFailed(f"{name} fell over at t={self.time:.2f} s in simulation: the dance failed")
+        for c in d.contact[: d.ncon]:
+            b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
+            if (b1 == 0) == (b2 == 0):
+                continue
+            g = int(c.geom2 if b1 == 0 else c.geom1)
+            if g not in self._allowed:
+                body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[g])) or f"body {g}"
+                raise PlayFailed(
+                    f"{name}'s {body} touched the floor at t={self.time:.2f} s in simulation "
+                    "(only its feet or stand may): the dance failed"
+                )
 
     def _errors(self) -> tuple[str, ...]:
         """MuJoCo's instability warnings, as hardware-like errors (the play loop then stops)."""

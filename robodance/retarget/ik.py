@@ -31,15 +31,18 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from robodance.errors import ConfigError
 from robodance.retarget.lifting import Bone
 from robodance.retarget.posture import Prior, prior_task
 from robodance.robot.collision import (
+    COLLISION_TOLERANCE,
     IK_CLEARANCE,
     PairSet,
     collision_pairs,
     distance_jacobian,
     moving_pairs,
     pair_distances,
+    pair_names,
 )
 from robodance.robot.model import RobotModel
 
@@ -194,6 +197,14 @@ def _clearance_limit_class() -> type:
             self.detection = detection
             self.gain = gain
             self.all_dofs = np.arange(model.nv)
+            #: Per pair, the distance to keep where it is less than ``min_distance`` (a pair that
+            #: starts closer, at home, keeps what it had there); see :meth:`BoneIK.__init__`.
+            self.floor: dict[tuple[int, int], float] = {}
+            #: Relaxed (after an infeasible QP): pairs must not close, but need not part.
+            self.relaxed = False
+
+        def minimum(self, pairs: list[tuple[int, int]]) -> F64:
+            return np.array([self.floor.get(p, self.min_distance) for p in pairs])
 
         def compute_qp_inequalities(self, configuration: Any, dt: float) -> Any:
             m, d = self.model, configuration.data
@@ -208,8 +219,8 @@ def _clearance_limit_class() -> type:
             pairs = [p for p, c in zip(pairs, close, strict=True) if c]
             dist, fromto = dist[close], fromto[close]
             rows = distance_jacobian(m, d, pairs, dist, fromto, self.all_dofs)  # (P, nv)
-            room = dist - self.min_distance
-            bound = np.where(room > 0, self.gain * room, 0.5 * room)
+            room = dist - self.minimum(pairs)
+            bound = np.where(room > 0, self.gain * room, 0.0 if self.relaxed else 0.5 * room)
             return mink.Constraint(G=-rows, h=bound)
 
     return ClearanceLimit
@@ -284,10 +295,39 @@ class BoneIK:
                     gain=_COLLISION_GAIN,
                 )  # fmt: skip
                 self.limits.append(self.collision_limit)
+                self._home_clearance(pairs)
+        #: IK steps whose QP had no solution even relaxed: the pose was held for that step.
+        self.unsolved = 0
+        #: IK steps solved only with the clearance relaxed (pairs kept from closing, not parted).
+        self.relaxed_steps = 0
         # Joints the config does not drive stay where the model puts them.
         frozen = sorted(set(range(m.nv)) - {int(a) for a in rm.dof_adr})
         self.constraints: list[Any] = [mink.DofFreezingTask(m, dof_indices=frozen)] if frozen else []
         self.reset(cfg.home)
+
+    def _home_clearance(self, pairs: list[tuple[int, int]]) -> None:
+        """A home pose in collision is a config error naming the pair; a pair that is closer than
+        the clearance at home (arms resting close to the body) keeps its home distance instead."""
+        import mujoco
+
+        lim = self.collision_limit
+        d = mujoco.MjData(self.model)
+        d.qpos[:] = self.rm.qpos(self.rm.config.home)
+        mujoco.mj_kinematics(self.model, d)
+        dist = pair_distances(self.model, d, pairs, lim.min_distance)
+        worst = int(np.argmin(dist)) if len(dist) else -1
+        if worst >= 0 and dist[worst] < -COLLISION_TOLERANCE:
+            cfg = self.rm.config
+            raise ConfigError(
+                f"{cfg.path or cfg.name}: the home pose is in collision: {pair_names(self.model, [pairs[worst]])[0]} "
+                f"overlap by {-1000 * dist[worst]:.1f} mm; change the joints' home values"
+            )
+        for p, x in zip(pairs, dist, strict=True):
+            if x < lim.min_distance:
+                lim.floor[p] = max(0.0, float(x))
+        if lim.floor:
+            log.info("%d collision pairs start closer than %.0f mm at home; each keeps its home distance: %s",
+                     len(lim.floor), 1000 * lim.min_distance, ", ".join(pair_names(self.model, list(lim.floor))))  # fmt: skip
 
     def reset(self, positions: F64) -> None:
         """Set the warm start, (J,) rad."""
@@ -311,7 +351,7 @@ class BoneIK:
         mujoco.mj_kinematics(self.model, d)
         pairs = lim.pair_set.near(d, lim.min_distance)
         return not pairs or bool(
-            pair_distances(self.model, d, pairs, lim.min_distance).min() >= lim.min_distance
+            np.all(pair_distances(self.model, d, pairs, lim.min_distance) >= lim.minimum(pairs) - 1e-9)
         )
 
     def chain_costs(self, positions: F64 | None, directions: F64, active: npt.NDArray[np.bool_],
@@ -363,10 +403,33 @@ class BoneIK:
         iterations = max(iterations, math.ceil(span / _MAX_STEP - 1e-9))
         h = span / iterations
         for _ in range(iterations):
-            vel = mink.solve_ik(self.configuration, self.tasks, h, "daqp", damping=self.damping,
-                                limits=self.limits, constraints=self.constraints or None)  # fmt: skip
-            self.configuration.integrate_inplace(vel, h)
+            vel = self._solve(mink, h)
+            if vel is not None:
+                self.configuration.integrate_inplace(vel, h)
         return self.positions
+
+    def _solve(self, mink: Any, h: float) -> Any:
+        """One QP; when it has no solution, again with the clearance relaxed (no pair may close,
+        none need part), and failing that none: the pose is held for this step."""
+        try:
+            return mink.solve_ik(self.configuration, self.tasks, h, "daqp", damping=self.damping,
+                                 limits=self.limits, constraints=self.constraints or None)  # fmt: skip
+        except mink.exceptions.NoSolutionFound:
+            pass
+        lim = self.collision_limit
+        if lim is not None:
+            lim.relaxed = True
+            try:
+                vel = mink.solve_ik(self.configuration, self.tasks, h, "daqp", damping=self.damping,
+                                    limits=self.limits, constraints=self.constraints or None)  # fmt: skip
+                self.relaxed_steps += 1
+                return vel
+            except mink.exceptions.NoSolutionFound:
+                pass
+            finally:
+                lim.relaxed = False
+        self.unsolved += 1
+        return None
 
 
 def dls_solve(rm: RobotModel, bones: list[RobotBone], directions: F64, active: npt.NDArray[np.bool_],

@@ -48,7 +48,7 @@ def robot_keypoints_3d(rm: RobotModel, positions: F64) -> F64:
     kp_idx = np.array([i for i, _ in idx], dtype=np.int64)
     site_idx = np.array([s for _, s in idx], dtype=np.int64)
     out = np.zeros((q.shape[0], NUM_KEYPOINTS, 3))
-    base = np.array(m.qpos0, dtype=np.float64)
+    base = rm.qpos(rm.config.home)
     for t in range(q.shape[0]):
         base[rm.qpos_adr] = q[t]
         d.qpos[:] = base

@@ -94,25 +94,21 @@ def collision_pairs(m: mujoco.MjModel) -> list[tuple[int, int]]:
 def moving_pairs(
     m: mujoco.MjModel, pairs: list[tuple[int, int]], dofs: npt.ArrayLike
 ) -> list[tuple[int, int]]:
-    """The pairs whose distance at least one of ``dofs`` (qvel indices) can change."""
-    import mujoco
+    """The pairs whose distance at least one of ``dofs`` (qvel indices) can change: a dof that
+    moves one geom's body but not the other's. (Two fingers of a gripper the config does not
+    drive move together with the arm, and no config joint changes their distance.)"""
+    dof_set = {int(v) for v in np.asarray(dofs, dtype=np.int64).reshape(-1)}
+    ancestors: dict[int, frozenset[int]] = {}
 
-    d = mujoco.MjData(m)
-    mujoco.mj_kinematics(m, d)
-    mujoco.mj_comPos(m, d)
-    dof_idx = np.asarray(dofs, dtype=np.int64)
-    moves: dict[int, bool] = {}
-    jac = np.zeros((3, m.nv))
-    rot = np.zeros((3, m.nv))
-
-    def body_moves(b: int) -> bool:
-        if b not in moves:
-            mujoco.mj_jacBody(m, d, jac, rot, b)
-            moves[b] = bool(np.abs(np.vstack([jac, rot])[:, dof_idx]).max(initial=0.0) > 0.0)
-        return moves[b]
+    def moved_by(b: int) -> frozenset[int]:
+        if b not in ancestors:
+            own = {int(m.body_dofadr[b]) + k for k in range(int(m.body_dofnum[b]))} & dof_set
+            parent = int(m.body_parentid[b])
+            ancestors[b] = frozenset(own) | (moved_by(parent) if b != 0 else frozenset())
+        return ancestors[b]
 
     return [(g1, g2) for g1, g2 in pairs
-            if body_moves(int(m.geom_bodyid[g1])) or body_moves(int(m.geom_bodyid[g2]))]  # fmt: skip
+            if moved_by(int(m.geom_bodyid[g1])) ^ moved_by(int(m.geom_bodyid[g2]))]  # fmt: skip
 
 
 def pair_distances(

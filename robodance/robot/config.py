@@ -30,6 +30,7 @@ from robodance.pose.skeleton import KEYPOINT_NAMES
 __all__ = [
     "BusConfig",
     "JointConfig",
+    "KeypointRef",
     "RobotConfig",
     "StopPolicy",
     "builtin_robot_dir",
@@ -74,6 +75,26 @@ class JointConfig:
 
 
 @dataclass(frozen=True)
+class KeypointRef:
+    """Where on the robot a COCO-18 keypoint is: an MJCF site, or a point fixed to a body.
+
+    ``[keypoints] l_wrist = "LWrist"`` names a site, or a body when the MJCF has no site of that
+    name (the body's origin); ``l_wrist = { body = "AL3", pos = [0, 0.15, 0] }`` is a point
+    ``pos`` (m, in the body's frame) on a body; ``{ site = "x" }`` insists on a site. This is
+    what lets a config use an MJCF as published, without adding sites to it.
+    """
+
+    name: str
+    kind: Literal["site", "body", "auto"] = "auto"
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __str__(self) -> str:
+        if self.kind == "body" and any(self.pos):
+            return f"{self.name}+({', '.join(f'{v:g}' for v in self.pos)})"
+        return self.name
+
+
+@dataclass(frozen=True)
 class BusConfig:
     """Serial bus settings for the Dynamixel backend."""
 
@@ -96,8 +117,20 @@ class RobotConfig:
     description: str = ""
     mjcf: Path | None = None
     scene: Path | None = None
-    #: COCO-18 keypoint name -> MJCF site name.
-    keypoint_sites: Mapping[str, str] = field(default_factory=dict)
+    #: COCO-18 keypoint name -> where it is on the robot (a site, or a point on a body).
+    keypoints: Mapping[str, KeypointRef] = field(default_factory=dict)
+    #: The MJCF keyframe that is the reference pose of every joint the config does not list (and
+    #: of the floating base): "" means ``home`` if the MJCF has it, else its only keyframe, else
+    #: the MJCF's ``qpos0``.
+    keyframe: str = ""
+    #: "free": a floating base stays free (the robot must stand on its feet); "fixed": every
+    #: free joint of the MJCF is removed, so its body is welded to the world where the reference
+    #: pose puts it (the robot on a stand or gantry).
+    base: Literal["free", "fixed"] = "free"
+    #: rad: in simulation, a floating base that tilts further than this from its reference
+    #: orientation fails the play (as does falling, or touching the floor with anything but what
+    #: touches it at the reference pose: feet, a stand).
+    max_tilt: float = 0.35
     stop_policy: StopPolicy = "hold"
     #: Control loop rate in Hz.
     control_rate: float = 100.0
@@ -108,6 +141,11 @@ class RobotConfig:
     bus: BusConfig = field(default_factory=BusConfig)
     #: Free-form options of the retargeter (``[retarget]`` table), validated by it.
     retarget: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def keypoint_sites(self) -> dict[str, str]:
+        """COCO-18 keypoint name -> the site or body (with offset) it names, as text."""
+        return {k: str(v) for k, v in self.keypoints.items()}
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -174,7 +212,8 @@ class RobotConfig:
 
 _ROBOT_KEYS: Final = {
     "name": str, "description": str, "mjcf": str, "scene": str, "stop_policy": str,
-    "control_rate": (int, float), "servo_lag": (int, float), "ramp_speed": (int, float),
+    "control_rate": (int, float), "servo_lag": (int, float), "ramp_speed": (int, float), "keyframe": str,
+    "base": str, "max_tilt": (int, float),
 }  # fmt: skip
 _JOINT_REQUIRED: Final = {
     "name": str, "servo_id": int, "servo_model": str, "min": (int, float), "max": (int, float),
@@ -240,6 +279,34 @@ def _parse_joint(t: Mapping[str, Any], i: int, src: str) -> JointConfig:
     return j
 
 
+def _parse_keypoint(kp: str, ref: Any, src: str) -> KeypointRef:
+    if kp not in KEYPOINT_NAMES:
+        raise ConfigError(f"{src}: [keypoints]: unknown keypoint {kp!r}; valid: {', '.join(KEYPOINT_NAMES)}")
+    if isinstance(ref, str) and ref:
+        return KeypointRef(ref)
+    if isinstance(ref, Mapping):
+        _check_keys(ref, ("site", "body", "pos"), src, f"[keypoints] {kp}")
+        kinds = [k for k in ("site", "body") if k in ref]
+        if len(kinds) != 1 or not isinstance(ref[kinds[0]], str) or not ref[kinds[0]]:
+            raise ConfigError(
+                f'{src}: [keypoints]: {kp} must give exactly one of site = "..." or body = "...", got {dict(ref)!r}'
+            )
+        pos = ref.get("pos", [0.0, 0.0, 0.0])
+        if (kinds[0] == "site" and "pos" in ref) or not (
+            isinstance(pos, list) and len(pos) == 3
+            and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in pos)
+        ):  # fmt: skip
+            raise ConfigError(
+                f"{src}: [keypoints]: {kp}: pos must be [x, y, z] in m on a body (a site has its own), got {pos!r}"
+            )
+        kind: Literal["site", "body"] = "site" if kinds[0] == "site" else "body"
+        return KeypointRef(ref[kind], kind, (float(pos[0]), float(pos[1]), float(pos[2])))
+    raise ConfigError(
+        f'{src}: [keypoints]: {kp} must name an MJCF site or body, or be {{ body = "...", pos = [x, y, z] }}, '
+        f"got {ref!r}"
+    )
+
+
 def parse_robot(data: Mapping[str, Any], *, path: Path | None = None) -> RobotConfig:
     """Validate a parsed TOML document and build the :class:`RobotConfig`."""
     src = str(path) if path else "robot config"
@@ -255,6 +322,10 @@ def parse_robot(data: Mapping[str, Any], *, path: Path | None = None) -> RobotCo
     stop = r.get("stop_policy", "hold")
     if stop not in ("hold", "relax"):
         raise ConfigError(f"{src}: [robot]: stop_policy must be 'hold' or 'relax', got {stop!r}")
+    if r.get("base", "free") not in ("free", "fixed"):
+        raise ConfigError(f"{src}: [robot]: base must be 'free' or 'fixed', got {r['base']!r}")
+    if not 0 < r.get("max_tilt", 0.35) <= math.pi:
+        raise ConfigError(f"{src}: [robot]: max_tilt must be in (0, pi] rad, got {r['max_tilt']}")
     for key in ("control_rate", "ramp_speed"):
         if key in r and r[key] <= 0:
             raise ConfigError(f"{src}: [robot]: {key} must be > 0, got {r[key]}")
@@ -289,13 +360,7 @@ def parse_robot(data: Mapping[str, Any], *, path: Path | None = None) -> RobotCo
         raise ConfigError(f"{src}: [bus]: return_delay must be 0-508 µs, got {bus.return_delay}")
 
     sites_raw = data.get("keypoints", {})
-    for kp, site in sites_raw.items():
-        if kp not in KEYPOINT_NAMES:
-            raise ConfigError(
-                f"{src}: [keypoints]: unknown keypoint {kp!r}; valid: {', '.join(KEYPOINT_NAMES)}"
-            )
-        if not isinstance(site, str) or not site:
-            raise ConfigError(f"{src}: [keypoints]: {kp} must name an MJCF site, got {site!r}")
+    keypoints = {kp: _parse_keypoint(kp, ref, src) for kp, ref in sites_raw.items()}
 
     def rel(key: str) -> Path | None:
         return (base / r[key]).resolve() if key in r else None
@@ -307,7 +372,10 @@ def parse_robot(data: Mapping[str, Any], *, path: Path | None = None) -> RobotCo
         description=r.get("description", ""),
         mjcf=rel("mjcf"),
         scene=rel("scene"),
-        keypoint_sites=dict(sites_raw),
+        keypoints=keypoints,
+        keyframe=r.get("keyframe", ""),
+        base=r.get("base", "free"),
+        max_tilt=float(r.get("max_tilt", 0.35)),
         stop_policy=stop,
         control_rate=float(r.get("control_rate", 100.0)),
         servo_lag=float(r.get("servo_lag", 0.04)),

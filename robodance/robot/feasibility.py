@@ -299,7 +299,7 @@ class _Dynamics:
         try:
             mujoco.mj_resetData(m, d)
             for k in range(len(qs)):
-                d.qpos[rm.qpos_adr] = qs[k]
+                d.qpos[:] = rm.qpos(qs[k])
                 d.qvel[rm.dof_adr] = vs[k]
                 d.qacc[rm.dof_adr] = as_[k]
                 mujoco.mj_inverse(m, d)
@@ -312,9 +312,10 @@ class _Dynamics:
         """The self-collision pairs and their ``"a / b"`` names: the retargeter's own definition
         (:func:`robodance.robot.collision.collision_pairs`)."""
         if self._pairs is None:
-            from robodance.robot.collision import collision_pairs, pair_names
+            from robodance.robot.collision import collision_pairs, moving_pairs, pair_names
 
-            pairs = collision_pairs(self.model)
+            # Pairs whose distance no config joint changes are the model's business, not the dance's.
+            pairs = moving_pairs(self.model, collision_pairs(self.model), self.rm.dof_adr)
             self._pairs = (pairs, pair_names(self.model, pairs))
         return self._pairs
 
@@ -333,7 +334,7 @@ class _Dynamics:
         depth = np.zeros((len(qs), len(pairs)))
         if pairs:
             for k in range(len(qs)):
-                d.qpos[rm.qpos_adr] = qs[k]
+                d.qpos[:] = rm.qpos(qs[k])
                 mujoco.mj_kinematics(m, d)
                 near = pair_set.near(d, 0.0)  # pairs whose bounding spheres overlap
                 if near:

@@ -14,9 +14,10 @@ its last value, joint ``j``'s torque is affine in its own ``v_out``:
     τ_j(v_out) = τ_j(v_in, a_prev) − M_jj·a_prev,j + (M_jj/Δt + b_j/2)·(v_out − v_in)
 
 so ``|τ_j| ≤ margin·τ_max,j − f_j`` (``f_j``: the joint's friction loss, taken at its worst) is an
-interval of ``v_out`` (:meth:`TorqueBudget.interval`). The coupling through the other joints'
-*new* accelerations and the Coriolis change are left out; the margin covers them and the
-retargeter verifies its output with the checker itself.
+interval of ``v_out`` (:meth:`TorqueBudget.interval`). One Newton step with the checker's own torque at each end
+(:meth:`TorqueBudget._refine`) takes in the Coriolis change; the coupling through the other
+joints' *new* accelerations is left out, the margin covers it, and the retargeter verifies its
+output with the checker itself.
 """
 
 from __future__ import annotations
@@ -94,7 +95,24 @@ class TorqueBudget:
         gain = m_jj / dt + 0.5 * self.damping
         lo = v_in + (-self.available - base) / gain
         hi = v_in + (self.available - base) / gain
-        return lo, hi
+        return self._refine(q, v_in, a_prev, dt, lo, -self.available, gain), self._refine(
+            q, v_in, a_prev, dt, hi, self.available, gain
+        )
+
+    def _refine(self, q: F64, v_in: F64, a_prev: F64, dt: float, edge: F64, target: F64, gain: F64) -> F64:
+        """One Newton step on each joint's edge, with the checker's own torque there (its
+        Coriolis and centrifugal terms at the segment's mean speed, which the affine model leaves
+        out; they matter for heavy, fast arms)."""
+        out = edge.copy()
+        for j in range(edge.size):
+            if not np.isfinite(edge[j]):
+                continue
+            v = v_in.copy()
+            v[j] = 0.5 * (v_in[j] + edge[j])
+            a = a_prev.copy()
+            a[j] = (edge[j] - v_in[j]) / dt
+            out[j] = edge[j] - (self.torque(q, v, a)[j] - target[j]) / gain[j]
+        return out
 
     def end_interval(self, q: F64, v_in: F64, dt: float) -> tuple[F64, F64]:
         """``(lo, hi)`` (J,) rad/s: speeds of a trajectory's *last* segment, from frame ``q``, that

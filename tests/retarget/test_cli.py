@@ -15,6 +15,7 @@ from robodance.robot.choreo import load_choreography
 from robodance.robot.config import builtin_robot_dir, load_robot
 from tests.conftest import assert_one_line_error
 from tests.retarget.trajectories import in_front_dance
+from tests.robots import ALL_ROBOTS, robot_id
 
 pytest.importorskip("mink")
 
@@ -35,12 +36,13 @@ def _robot_copy(tmp_path: Path, name: str = "robodancer") -> Path:
     return dst / f"{name}.toml"
 
 
-@pytest.mark.parametrize("robot", ["robodancer", "marionette"])
+@pytest.mark.parametrize("robot", ALL_ROBOTS, ids=robot_id)
 def test_retarget_writes_a_choreography(cli: Cli, dance: Path, tmp_path: Path, robot: str) -> None:
     out = tmp_path / "d.chor.json"
     code, stdout, err = cli("retarget", dance, "--robot", robot, "-o", out, "-q")
     assert code == 0, err
     chor = load_choreography(out)
+    robot = load_robot(robot).name
     assert chor.robot == robot and chor.num_frames == 60 and chor.fps == 30.0
     assert chor.source["file"] == str(dance)
     assert f"wrote {out}: 60 frames (2.0 s at 30 fps) for {robot}" in stdout
@@ -94,10 +96,9 @@ def test_bad_input_is_one_line_and_writes_nothing(cli: Cli, dance: Path, tmp_pat
 
     toml = _robot_copy(tmp_path)
     text = toml.read_text()
-    start = text.index('[[joints]]\nname = "l_elbow"')
-    toml.write_text(text[:start] + text[text.index("# COCO-18", start) :])  # config lacks l_elbow
+    toml.write_text(text.replace('l_wrist = "l_wrist"', 'l_wrist = { body = "l_hand", pos = [0, 0, -0.1] }'))
     refused(dance, "--robot", toml, "-o", out,
-            needles=(str(toml), "MJCF joint 'l_elbow' of robodancer.xml is actuated but missing"))  # fmt: skip
+            needles=(str(toml), "[keypoints] l_wrist = 'l_hand' is not a body of robodancer.xml (bodies: torso"))  # fmt: skip
 
     toml.write_text(text.replace("min = -1.2\nmax = 1.2", "min = 1.2\nmax = -1.2", 1))
     refused(dance, "--robot", toml, "-o", out, needles=("neck_pan", "limits reversed or empty"))
@@ -128,4 +129,4 @@ def test_robots_show_bad_robot(cli: Cli, tmp_path: Path) -> None:
     toml.write_text(toml.read_text().replace('l_wrist = "LWristCentre"', 'l_wrist = "LWrist"'))
     code, _, err = cli("robots", "show", toml)
     assert code == 2
-    assert_one_line_error(err, "[keypoints] l_wrist = 'LWrist' is not a site of marionette.xml")
+    assert_one_line_error(err, "[keypoints] l_wrist = 'LWrist' is not a site or body of marionette.xml")

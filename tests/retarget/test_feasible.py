@@ -31,13 +31,14 @@ from robodance.robot.config import RobotConfig, load_robot
 from robodance.robot.feasibility import _Dynamics, check_feasibility
 from robodance.robot.model import RobotModel
 from robodance.robot.torque import TorqueBudget
+from tests.robots import ALL_ROBOTS, TWO_ARMED, robot_id
 
 mujoco = pytest.importorskip("mujoco")
 
-ROBOTS = ("robodancer", "marionette")
+ROBOTS = ALL_ROBOTS
 
 
-@pytest.fixture(scope="module", params=ROBOTS)
+@pytest.fixture(scope="module", params=ROBOTS, ids=robot_id)
 def robot(request: pytest.FixtureRequest) -> tuple[RobotConfig, RobotModel]:
     cfg = load_robot(request.param)
     return cfg, load_model(cfg)
@@ -54,7 +55,7 @@ def _min_distance(rm: RobotModel, qs: np.ndarray) -> float:
     """Smallest distance (m) between any self-collision pair over the poses ``qs`` (K, J)."""
     m = rm.model
     d = mujoco.MjData(m)
-    pairs = collision_pairs(m)
+    pairs = moving_pairs(m, collision_pairs(m), rm.dof_adr)  # the checker's pairs
     best = np.inf
     for q in qs:
         d.qpos[:] = rm.qpos(q)
@@ -108,8 +109,11 @@ def _hand_through_the_body(fps: float = 30.0) -> PoseSequence:
     return PoseSequence(keypoints=kp, fps=fps, frame="pixels", image_size=(640, 480))
 
 
-def test_a_hand_driven_through_the_torso_stays_clear(robot: tuple[RobotConfig, RobotModel]) -> None:
-    cfg, rm = robot
+@pytest.mark.parametrize("name", TWO_ARMED, ids=robot_id)
+def test_a_hand_driven_through_the_torso_stays_clear(name: str) -> None:
+    """(Robots with a torso between two arms: a single arm has no body to drive a hand through.)"""
+    cfg = load_robot(name)
+    rm = load_model(cfg)
     poses = _hand_through_the_body()
     free = retarget_poses(poses, cfg, model=rm, collision=False, verify=False)
     safe = retarget_poses(poses, cfg, model=rm)
@@ -119,13 +123,27 @@ def test_a_hand_driven_through_the_torso_stays_clear(robot: tuple[RobotConfig, R
     assert check_feasibility(safe, cfg).ok
 
 
+def _clear_step(rm: RobotModel, j: int) -> float:
+    """A target for joint ``j`` about 1.2 rad from home (inside its limits) whose straight path
+    from home keeps 2 cm clear of every collision pair (a step into the torso would be stopped
+    short by the clearance, rightly)."""
+    cfg = rm.config
+    for size in (1.2, -1.2, 0.8, -0.8, 0.5, -0.5):
+        step = float(np.clip(cfg.home[j] + size, cfg.lower[j] + 0.05, cfg.upper[j] - 0.05))
+        path = np.tile(cfg.home, (25, 1))
+        path[:, j] = np.linspace(cfg.home[j], step, 25)
+        if abs(step - cfg.home[j]) > 0.3 and _min_distance(rm, path) >= 0.02:
+            return step
+    pytest.fail(f"no clear step for {cfg.joint_names[j]}")
+
+
 def test_the_acceleration_limit_holds_on_a_step(robot: tuple[RobotConfig, RobotModel]) -> None:
     cfg, rm = robot
     fps, margin = 30.0, 0.95
     tracker = ServoTracker(rm, fps, speed_margin=margin, torque_margin=0.9, limit_margin=0.01, collision=True)
     j = int(np.argmax(cfg.upper - cfg.lower))
     target = np.tile(cfg.home, (90, 1))
-    step = np.clip(cfg.home[j] + 1.2, cfg.lower[j] + 0.05, cfg.upper[j] - 0.05)
+    step = _clear_step(rm, j)
     target[10:, j] = step  # a jump at frame 10
     out, _ = tracker.run(target)
     v = np.diff(np.vstack([out[:1], out]), axis=0) * fps  # speed 0 before the first frame
@@ -195,7 +213,7 @@ def test_checker_and_retargeter_count_the_same_pairs(robot: tuple[RobotConfig, R
     cfg, rm = robot
     dyn = _Dynamics.load(cfg)
     pairs, names = dyn.collision_pairs()
-    assert pairs == collision_pairs(rm.model)
+    assert pairs == moving_pairs(rm.model, collision_pairs(rm.model), rm.dof_adr)
     assert names == pair_names(rm.model, pairs)
     # A pose that penetrates: the checker reports exactly the pairs the shared distance says.
     rng = np.random.default_rng(11)

@@ -150,7 +150,7 @@ def _copy_robot(tmp_path: Path, robot: str) -> Path:
         ("robodancer", ('name = "l_elbow"', 'name = "l_elbw"'), "joint 'l_elbw' is not in robodancer.xml"),
         ("marionette", ("min = -2.0\nmax = 0.0", "min = -2.5\nmax = 0.0"),
          "joint 'LElbowRoll' limits [-2.5, 0] exceed its MJCF range [-2, 0]"),
-        ("robodancer", ('nose = "nose"', 'nose = "snout"'), "[keypoints] nose = 'snout' is not a site of"),
+        ("robodancer", ('nose = "nose"', 'nose = "snout"'), "[keypoints] nose = 'snout' is not a site or body of"),
     ],
 )  # fmt: skip
 def test_mismatched_config_is_refused(
@@ -164,16 +164,33 @@ def test_mismatched_config_is_refused(
         load_model(load_robot(toml))
 
 
-def test_config_missing_an_actuated_joint_is_refused(tmp_path: Path) -> None:
+def test_an_actuated_joint_the_config_leaves_out_is_held_at_the_reference_pose(tmp_path: Path) -> None:
+    """A config may list only the joints it dances (an MJCF as published has legs, grippers):
+    the others' actuators hold the reference keyframe, in the model and in simulation."""
+    from robodance.backends.sim import SimBackend
+
     toml = _copy_robot(tmp_path, "marionette")
     text = toml.read_text()
     start = text.index('[[joints]]\nname = "RElbowYaw"')
     end = text.index("[[joints]]", start + 1)
     toml.write_text(text[:start] + text[end:])
-    with pytest.raises(
-        ConfigError, match=re.escape("MJCF joint 'RElbowYaw' of marionette.xml is actuated but")
-    ):
-        load_model(load_robot(toml))
+    cfg = load_robot(toml)
+    rm = load_model(cfg)
+    m = rm.model
+    held = m.actuator("RElbowYaw").id
+    assert list(rm.held_actuators) == [held]
+    ref = float(m.key("home").qpos[m.joint("RElbowYaw").qposadr[0]])
+    np.testing.assert_allclose(rm.held_ctrl, [m.key("home").ctrl[held]])
+    with SimBackend(cfg) as be:
+        be.arm(cfg.home)
+        swing = 0.0
+        for k in range(50):  # the listed joints swing; the held one stays where the keyframe put it
+            be.send(cfg.home + 0.3 * np.sin(k / 5.0))
+            be.advance(0.02)
+            swing = max(swing, float(np.abs(be.read_state().positions - cfg.home).max()))
+            q = be.data.qpos[be.model.joint("RElbowYaw").qposadr[0]]
+            assert abs(q - ref) < 0.05, (k, q, ref)  # a servo holding against the swinging arm
+        assert swing > 0.2
 
 
 def test_broken_mjcf_is_one_line_naming_the_file(tmp_path: Path) -> None:

@@ -161,7 +161,7 @@ def test_model_path_override_and_missing_joint(tmp_path: Path) -> None:
     assert be.path == robot.mjcf and be.model.ncam == 0
     renamed = dataclasses.replace(robot.joints[0], mjcf_joint="no_such_joint")
     bad = dataclasses.replace(robot, joints=(renamed, *robot.joints[1:]))
-    with pytest.raises(ConfigError, match="joint 'right_pitch' is not in scene.xml") as e:
+    with pytest.raises(ConfigError, match="joint 'right_pitch' is not in tinybot.xml") as e:
         SimBackend(bad)
     assert "\n" not in str(e.value)
 
