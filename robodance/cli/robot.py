@@ -60,10 +60,18 @@ def register(
         description=ROBOTS_DOC,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    rsub = r.add_subparsers(dest="robots_command", metavar="{list,show}")
+    rsub = r.add_subparsers(dest="robots_command", metavar="{list,show,init}")
     rsub.add_parser("list", parents=[common], help="list the built-in robots (the default)")
     show = rsub.add_parser("show", parents=[common], help="joints, limits and keypoints of one robot")
     show.add_argument("robot", help="robot name or config path")
+    show.add_argument("--picture", type=Path, default=None, metavar="PNG",
+                      help="also draw the robot at home from the front with its keypoints labelled")  # fmt: skip
+    init = rsub.add_parser(
+        "init", parents=[common], help="draft a robot config (TOML) from an MJCF as published"
+    )
+    init.add_argument("mjcf", type=Path, help="the robot's MJCF (e.g. a model collection's robot.xml)")
+    init.add_argument("-o", "--output", type=Path, required=True, help="config to write (.toml)")
+    init.add_argument("--name", default=None, help="robot name (default: the MJCF file's stem)")
     r.set_defaults(func=run_robots)
 
 
@@ -136,6 +144,8 @@ def run_retarget(args: argparse.Namespace) -> int:
 def run_robots(args: argparse.Namespace) -> int:
     from robodance.robot.config import list_builtin_robots, load_robot
 
+    if getattr(args, "robots_command", None) == "init":
+        return _init(args)
     if getattr(args, "robots_command", None) != "show":
         rows: list[tuple[str, ...]] = []
         for name in list_builtin_robots():
@@ -144,7 +154,7 @@ def run_robots(args: argparse.Namespace) -> int:
             rows.append((name, str(r.num_joints), ", ".join(servos), r.description))
         _table(("robot", "joints", "servos", "description"), rows)
         return 0
-    return _show(load_robot(args.robot))
+    return _show(load_robot(args.robot), picture=args.picture)
 
 
 def _table(header: tuple[str, ...], rows: Sequence[tuple[str, ...]]) -> None:
@@ -154,7 +164,66 @@ def _table(header: tuple[str, ...], rows: Sequence[tuple[str, ...]]) -> None:
         print("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip())
 
 
-def _show(robot: Any) -> int:
+def _init(args: argparse.Namespace) -> int:
+    from robodance.errors import UsageError
+    from robodance.io import check_input_file, check_output_path, write_text
+    from robodance.robot.draft import draft_config
+
+    mjcf = check_input_file(args.mjcf, what="MJCF file")
+    if args.output.suffix != ".toml":
+        raise UsageError(f"{args.output}: a robot config is written as .toml")
+    check_output_path(args.output, inputs=(mjcf,))
+    draft = draft_config(mjcf, name=args.name)
+    write_text(args.output, draft.text, inputs=(mjcf,))
+    print(f"wrote {args.output}: {len(draft.joints)} joints ({', '.join(draft.joints)}); "
+          f"keypoints {', '.join(draft.keypoints)}")  # fmt: skip
+    if draft.held:
+        print(f"held at the reference pose (not listed): {', '.join(draft.held)}")
+    if draft.unranged:
+        print(f"no range in the MJCF, write min/max in the config: {', '.join(draft.unranged)}")
+    print(f"review every value, then: robodance robots show {args.output} --picture keypoints.png")
+    return 0
+
+
+def _picture(robot: Any, path: Path) -> None:
+    """The robot at home from its (derived) front camera, every keypoint marked and labelled."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import mujoco
+
+    from robodance.backends.render import SimRenderer
+    from robodance.backends.sim import SimBackend
+    from robodance.io import atomic_output
+
+    be = SimBackend(robot)
+    m, d = be.model, be.data
+    w, h = 640, 480
+    cam = m.camera("front").id
+    mujoco.mj_forward(m, d)
+    with SimRenderer(m, w, h) as r:
+        img = r.render(d).copy()
+    pos, rot = d.cam_xpos[cam], d.cam_xmat[cam].reshape(3, 3)
+    f = 0.5 * h / math.tan(math.radians(float(m.cam_fovy[cam])) / 2)
+    fig, ax = plt.subplots(figsize=(w / 100, h / 100), dpi=100)
+    ax.imshow(img)
+    for kp, sid in be.robot_model.sites.items():
+        x, y, z = rot.T @ (d.site_xpos[sid] - pos)
+        if z >= 0:
+            continue
+        u, v = 0.5 * w + f * x / -z, 0.5 * h - f * y / -z
+        ax.plot(u, v, "o", ms=5, mfc="red", mec="white")
+        ax.annotate(kp, (u, v), xytext=(6, -6), textcoords="offset points", fontsize=7, color="yellow")
+    ax.set_axis_off()
+    ax.set_title(f"{robot.name}: keypoints at home (front view)", fontsize=8)
+    fig.tight_layout()
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+
+def _show(robot: Any, picture: Path | None = None) -> int:
     from robodance.retarget import load_model
     from robodance.retarget.head import head_joints
     from robodance.retarget.pipeline import resolve_options
@@ -179,10 +248,19 @@ def _show(robot: Any) -> int:
     )
     print()
     print("keypoints: " + ", ".join(f"{k}={s}" for k, s in robot.keypoint_sites.items()))
+    if len(model.held_actuators):
+        names = [model.model.actuator(int(a)).name for a in model.held_actuators]
+        print(f"held at the reference pose (not in the config): {', '.join(names)}")
     heads = head_joints(model)
     print(f"head joints (found from the kinematics): {', '.join(heads) if heads else 'none'}")
     opts = resolve_options(robot, {})
     custom = {k: v for k, v in robot.retarget.items()}
     print("retarget options: " + ", ".join(f"{k}={v}" for k, v in opts.items())
           + (f" (from [retarget]: {', '.join(custom)})" if custom else ""))  # fmt: skip
+    if picture is not None:
+        from robodance.io import check_output_path
+
+        check_output_path(picture)
+        _picture(robot, picture)
+        print(f"wrote {picture}")
     return 0

@@ -257,7 +257,8 @@ def _parse_joint(t: Mapping[str, Any], i: int, src: str) -> JointConfig:
     _check_keys(t, {**_JOINT_REQUIRED, **_JOINT_OPTIONAL}, src, ctx)
     for key in _JOINT_REQUIRED:
         if key not in t:
-            raise ConfigError(f"{src}: {ctx}: missing required key {key!r}")
+            hint = " (a joint whose MJCF has no range needs its limits here)" if key in ("min", "max") else ""
+            raise ConfigError(f"{src}: {ctx}: missing required key {key!r}{hint}")
     kw = {k: _typed(t, k, typ, src, ctx) for k, typ in {**_JOINT_REQUIRED, **_JOINT_OPTIONAL}.items()
           if k in t}  # fmt: skip
     j = JointConfig(**kw)

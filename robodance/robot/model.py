@@ -251,6 +251,20 @@ def _front_camera(m: mujoco.MjModel, rm_sites: dict[str, int], qpos: F64) -> tup
     return centre + dist * facing, right_axis, up
 
 
+#: Name of the floor of a derived scene (at z = 0).
+FLOOR: Final[str] = "robodance/floor"
+
+
+def _add_floor(spec: mujoco.MjSpec) -> None:
+    import mujoco
+
+    plane = int(mujoco.mjtGeom.mjGEOM_PLANE)
+    if any(int(g.type) == plane for g in spec.worldbody.geoms):
+        return
+    spec.worldbody.add_geom(name=FLOOR, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 0.05],
+                            rgba=[0.3, 0.28, 0.25, 1.0])  # fmt: skip
+
+
 def _add_scene(
     spec: mujoco.MjSpec, m: mujoco.MjModel, sites: dict[str, int], qpos: F64, *, floor: bool
 ) -> None:
@@ -265,8 +279,7 @@ def _add_scene(
         mujoco.mju_mat2Quat(quat, mat)
         spec.worldbody.add_camera(name="front", pos=list(pos), quat=list(quat), fovy=40.0)
     if floor:
-        spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 0.05],
-                                rgba=[0.3, 0.28, 0.25, 1.0])  # fmt: skip
+        _add_floor(spec)
         spec.worldbody.add_light(pos=[float(pos[0]) * 0.5, float(pos[1]) - 0.5, 2.8], dir=[-0.5, 0.2, -1.0])
     spec.visual.global_.offwidth = max(int(spec.visual.global_.offwidth), 1280)
     spec.visual.global_.offheight = max(int(spec.visual.global_.offheight), 720)

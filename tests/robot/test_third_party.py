@@ -12,11 +12,12 @@ from types import ModuleType
 import numpy as np
 import pytest
 
+from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import index_of
 from robodance.retarget.views import forward_keypoints
 from robodance.robot.config import load_robot
 from robodance.robot.model import load_model
-from tests.robots import HERE, THIRD_PARTY, THIRD_PARTY_CONFIGS, robot_id
+from tests.robots import HERE, HUMANOIDS, THIRD_PARTY, THIRD_PARTY_CONFIGS, robot_id
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -170,3 +171,143 @@ def test_stands_at_home_in_the_derived_scene(toml: str) -> None:
         assert not selfc
         assert np.abs(state.positions - cfg.home).max() < 0.05
         assert [w.number for w in d.warning] == [0] * len(d.warning)
+
+
+def _joint_names(toml: str) -> list[str]:
+    return list(load_robot(toml).joint_names)
+
+
+@pytest.mark.parametrize("folder", FOLDERS)
+def test_robots_init_drafts_a_config_that_works(cli, folder: str, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """The draft of the published model loads, matches its MJCF, and retargets a dance; its
+    arm joints and arm keypoints are the ones the hand-written config chose."""
+    from robodance.pose.sequence import save_poses
+    from tests.retarget.trajectories import in_front_dance
+
+    upstream, toml, kind = THIRD_PARTY[folder]
+    out = tmp_path / "draft.toml"
+    code, stdout, err = cli("robots", "init", HERE / folder / upstream, "-o", out)
+    assert code == 0, err
+    assert f"wrote {out}" in stdout and "review every value" in stdout
+    draft = load_robot(out)
+    rm = load_model(draft)
+    hand = load_robot(str(HERE / folder / toml))
+    arm_joints = [j for j in hand.joint_names if rm.model.joint(j).id >= 0]
+    sides = ("l", "r") if kind == "humanoid" else ("r",)
+    for side in sides:
+        for part in ("shoulder", "elbow", "wrist"):
+            assert f"{side}_{part}" in draft.keypoints
+    if folder == "unitree_g1":  # the draft found exactly the joints and bodies chosen by hand
+        assert list(draft.joint_names) == arm_joints
+        assert draft.keypoint_sites["l_elbow"] == hand.keypoint_sites["l_elbow"]
+        assert draft.keypoint_sites["r_wrist"] == hand.keypoint_sites["r_wrist"]
+    assert set(draft.joint_names) <= set(arm_joints)
+    ref = load_robot("robodancer")
+    dance = save_poses(tmp_path / "d.npz", forward_keypoints(ref, in_front_dance(ref, 0, frames=45), 30.0))
+    code, _, err = cli("retarget", dance, "--robot", out, "-o", tmp_path / "d.chor.json", "-q")
+    assert code == 0, err
+
+
+def test_robots_init_a_joint_without_range_must_get_limits(cli, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from tests.conftest import assert_one_line_error
+
+    text = (HERE / "trs_so_arm100" / "so_arm100.xml").read_text()
+    xml = tmp_path / "arm.xml"
+    text = text.replace(' range="-0.174 3.14"', "", 1)  # the Elbow class's range
+    text = text.replace('name="Elbow" joint="Elbow" inheritrange="1"', 'name="Elbow" joint="Elbow"', 1)
+    xml.write_text(text)
+    out = tmp_path / "arm.toml"
+    code, stdout, err = cli("robots", "init", xml, "-o", out)
+    assert code == 0, err
+    assert "no range in the MJCF, write min/max in the config: Elbow" in stdout
+    code, _, err = cli("robots", "show", out)
+    assert code == 2
+    assert_one_line_error(err, "joints[2] (Elbow): missing required key 'min'", "MJCF has no range")
+
+
+def test_robots_init_refuses_bad_input(cli, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from tests.conftest import assert_one_line_error
+
+    code, _, err = cli("robots", "init", tmp_path / "none.xml", "-o", tmp_path / "x.toml")
+    assert code == 2
+    assert_one_line_error(err, "none.xml")
+    code, _, err = cli(
+        "robots", "init", HERE / "booster_t1" / "upstream" / "t1.xml", "-o", tmp_path / "x.toml"
+    )
+    assert code == 2  # the published file needs its meshes, which are not here
+    assert_one_line_error(err, "MJCF does not load")
+    code, _, err = cli("robots", "init", HERE / "booster_t1" / "t1.xml", "-o", tmp_path / "x.json")
+    assert code == 2
+    assert_one_line_error(err, "written as .toml")
+    assert not (tmp_path / "x.toml").exists() and not (tmp_path / "x.json").exists()
+
+
+@pytest.mark.parametrize("toml", THIRD_PARTY_CONFIGS[:1] + THIRD_PARTY_CONFIGS[2:3], ids=robot_id)
+def test_robots_show_draws_the_keypoints(cli, toml: str, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    png = tmp_path / "kp.png"
+    code, out, err = cli("robots", "show", toml, "--picture", png)
+    assert code == 0, err
+    assert f"wrote {png}" in out and "held at the reference pose (not in the config):" in out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    import matplotlib.image
+
+    img = matplotlib.image.imread(png)
+    red = (img[..., 0] > 0.8) & (img[..., 1] < 0.3) & (img[..., 2] < 0.3)
+    assert red.sum() > 20  # the keypoint markers are in the picture
+
+
+def _demo(seconds: float) -> PoseSequence:
+    from robodance.pose.sequence import load_poses
+
+    p = load_poses(HERE.parent / "golden" / "demo_seed0.poses.npz")
+    return p.slice(0, min(p.num_frames, round(seconds * p.fps)))
+
+
+@pytest.mark.parametrize("toml", HUMANOIDS, ids=robot_id)
+def test_plays_the_demo_dance_standing_up(toml: str) -> None:
+    """The ``make demo`` dance, retargeted and played in simulation: completed, nothing fell,
+    leaned or touched the floor but the feet or stand (the play would raise PlayFailed).
+
+    (Humanoids only, for now: the desk arms follow the dancer's hanging arm down and put their
+    gripper on the floor, which fails their play; the retargeter does not yet keep clear of the
+    floor or map a dancer's arm into an arm's workspace: issue 11, arm mode.)"""
+    from robodance.backends.sim import SimBackend
+    from robodance.play import play
+    from robodance.retarget import retarget_poses
+    from robodance.robot.choreo import Choreography
+
+    cfg = load_robot(toml)
+    chor = retarget_poses(_demo(6.0), cfg)
+    chor = Choreography(chor.robot, chor.joints, chor.positions[: round(6 * chor.fps)], chor.fps)
+    with SimBackend(cfg) as be:
+        report = play(chor, cfg, be)
+    assert report.completed, report.stop_reason
+
+
+def test_a_robot_that_falls_fails_the_play(cli, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """The T1 off its stand (base = "free") falls forward on position servos alone: ``play``
+    exits 1 with one line saying when and what, not "completed"."""
+    from robodance.robot.choreo import Choreography, save_choreography
+
+    text = (HERE / "booster_t1" / "t1.toml").read_text()
+    text = text.replace('base = "fixed"', 'base = "free"').replace(
+        'mjcf = "t1.xml"', f'mjcf = "{HERE / "booster_t1" / "t1.xml"}"'
+    )
+    toml = tmp_path / "t1_free.toml"
+    toml.write_text(text)
+    cfg = load_robot(toml)
+    q = np.tile(cfg.home, ((6 * 30), 1))
+    save_choreography(tmp_path / "hold.chor.json", Choreography(cfg.name, cfg.joint_names, q, 30.0))
+    code, out, err = cli("play", tmp_path / "hold.chor.json", "--sim", "--robot", toml, "--record",
+                         tmp_path / "v.mp4", "--size", "160x120")  # fmt: skip
+    assert code == 1, out + err
+    line = [ln for ln in err.splitlines() if ln.startswith("robodance: error: ")]
+    assert (
+        len(line) == 1 and "booster_t1" in line[0] and " at t=" in line[0] and "the dance failed" in line[0]
+    )
+    assert (
+        ("leaned" in line[0] and "max_tilt" in line[0])
+        or "fell over" in line[0]
+        or "touched the floor" in line[0]
+    )
+    assert "completed" not in out

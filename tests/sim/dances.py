@@ -41,13 +41,17 @@ def _contact_free(robot: RobotConfig, pose: np.ndarray) -> bool:
     """No penetration > 1 mm between non-adjacent bodies at ``pose`` (plain mj_forward)."""
     import mujoco
 
+    from robodance.robot.collision import collision_pairs, moving_pairs
     from robodance.robot.model import load_model
 
     rm = load_model(robot)
     m, d = rm.model, mujoco.MjData(rm.model)
-    d.qpos[rm.qpos_adr] = pose
+    moving = {frozenset(p) for p in moving_pairs(m, collision_pairs(m), rm.dof_adr)}
+    d.qpos[:] = rm.qpos(pose)  # joints the config does not list at the reference pose
     mujoco.mj_forward(m, d)
     for c in d.contact[: d.ncon]:
+        if frozenset((int(c.geom1), int(c.geom2))) not in moving:
+            continue  # no config joint changes this pair's distance (two fingers of a held gripper)
         w1, w2 = (int(m.body_weldid[m.geom_bodyid[g]]) for g in (c.geom1, c.geom2))
         adjacent = (
             w1 == w2 or m.body_weldid[m.body_parentid[w1]] == w2 or m.body_weldid[m.body_parentid[w2]] == w1

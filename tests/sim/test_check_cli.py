@@ -18,14 +18,28 @@ pytest.importorskip("mujoco")
 
 
 def _too_fast(robot: RobotConfig) -> Choreography:
-    j = int(np.argmax(robot.upper - robot.lower))
+    """One joint jumps at 1.5× its speed limit, along a path clear of the body: the widest-range
+    joint whose path (either way) is contact-free."""
+    from tests.sim.dances import _contact_free
+
     q = hold(robot, 1.0).positions.copy()
-    v = 1.5 * robot.max_speed[j]
-    start = max(robot.lower[j], min(robot.home[j], robot.upper[j] - 5 * v / FPS))
-    q[:, j] = start
-    q[10:16, j] = start + v * np.arange(6) / FPS
-    q[16:, j] = q[15, j]
-    return Choreography(robot.name, robot.joint_names, q, FPS)
+    for j in np.argsort(robot.lower - robot.upper):
+        v = 1.5 * robot.max_speed[j]
+        for sign in (1.0, -1.0):
+            if sign > 0:
+                start = max(robot.lower[j], min(robot.home[j], robot.upper[j] - 5 * v / FPS))
+            else:
+                start = min(robot.upper[j], max(robot.home[j], robot.lower[j] + 5 * v / FPS))
+            path = start + sign * v * np.arange(6) / FPS
+            poses = [robot.home.copy() for _ in range(3)]
+            for p, x in zip(poses, (start, path[3], path[5]), strict=True):
+                p[j] = x
+            if all(_contact_free(robot, p) for p in poses):
+                q[:, j] = start
+                q[10:16, j] = path
+                q[16:, j] = q[15, j]
+                return Choreography(robot.name, robot.joint_names, q, FPS)
+    raise AssertionError(f"no clear fast move on {robot.name}")
 
 
 def _robot_arg(robot: RobotConfig) -> str:

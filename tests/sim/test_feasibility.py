@@ -191,9 +191,12 @@ def _first_colliding_pose(robot: RobotConfig) -> tuple[np.ndarray, set[str]]:
     def weld(b: int) -> int:
         return int(m.body_weldid[b])
 
+    from robodance.robot.collision import collision_pairs, moving_pairs, pair_names
+
+    moving = {frozenset(p) for p in moving_pairs(m, collision_pairs(m), rm.dof_adr)}
     for _ in range(3000):
         pose = rng.uniform(robot.lower, robot.upper)
-        d.qpos[rm.qpos_adr] = pose
+        d.qpos[:] = rm.qpos(pose)
         mujoco.mj_forward(m, d)
         pairs = set()
         for c in d.contact[: d.ncon]:
@@ -201,8 +204,11 @@ def _first_colliding_pose(robot: RobotConfig) -> tuple[np.ndarray, set[str]]:
             w1, w2 = weld(b1), weld(b2)
             if w1 == w2 or weld(m.body_parentid[w1]) == w2 or weld(m.body_parentid[w2]) == w1:
                 continue
+            if frozenset((int(c.geom1), int(c.geom2))) not in moving:
+                continue  # no config joint changes this pair's distance
             if c.dist < -0.005:
-                pairs.add(" / ".join(sorted((m.geom(c.geom1).name, m.geom(c.geom2).name))))
+                g = (int(c.geom1), int(c.geom2))
+                pairs.add(pair_names(m, [(min(g), max(g))])[0])
         if pairs:
             return pose, pairs
     raise AssertionError(f"no self-colliding pose found for {robot.name}")

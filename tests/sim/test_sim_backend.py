@@ -25,7 +25,7 @@ from robodance.backends.sim import SimBackend
 def test_loads_the_scene_and_maps_every_config_joint(robot: RobotConfig) -> None:
     be = SimBackend(robot)
     assert isinstance(be, Backend)
-    assert be.path == robot.scene
+    assert be.path == (robot.scene or robot.mjcf)  # no scene file: one is derived from the MJCF
     assert be.joint_names == robot.joint_names and not be.realtime
     m = be.model
     for i, j in enumerate(robot.joints):
@@ -73,8 +73,10 @@ def test_tracks_a_sine_with_the_servo_lag(robot: RobotConfig) -> None:
     lags = _measure_lag(robot)
     moving = ~np.isnan(lags)
     assert moving.sum() >= robot.num_joints // 2
-    # The XL430/XM430 models: damping/kp ≈ 45 ms plus armature and friction loss.
-    assert np.all((lags[moving] >= 0.020) & (lags[moving] <= 0.080)), dict(
+    # The lag is what the config says it is (play sends commands that much early): the built-in
+    # XL430/XM430 models have damping/kp ≈ 45 ms plus armature and friction loss.
+    lo, hi = 0.4 * robot.servo_lag, 1.8 * robot.servo_lag
+    assert np.all((lags[moving] >= lo) & (lags[moving] <= hi)), dict(
         zip(robot.joint_names, lags, strict=True)
     )
 
@@ -93,12 +95,27 @@ def test_step_response_settles_near_the_goal(robot: RobotConfig) -> None:
         reached = (np.abs(q - q0) >= 0.63 * np.abs(a)) & np.isnan(t63) & (np.abs(a) > 0.02)
         t63[reached] = k * 1e-3
     moving = np.abs(a) > 0.02
-    assert np.all((t63[moving] >= 0.02) & (t63[moving] <= 0.12)), t63
+    # A first-order servo reaches 63 % in about its lag (the config's servo_lag).
+    assert np.all((t63[moving] >= 0.3 * robot.servo_lag) & (t63[moving] <= 2.5 * robot.servo_lag)), t63
     err = np.abs(be.read_state().positions - (robot.home + a))
     # Gravity against kp leaves a small steady-state error (about 0.02 rad on the XL430 model).
     assert np.all(err[moving] < 0.06), err
     efforts = be.read_state().efforts
     assert efforts is not None and np.all(np.abs(efforts) <= robot.max_torque + 1e-9)
+
+
+def _sag(be: SimBackend, q: np.ndarray) -> np.ndarray:
+    """(J,) rad each config joint's servo gives way under gravity at ``q``: |gravity torque| / kp."""
+    import mujoco
+
+    rm = be.robot_model
+    m = rm.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = rm.qpos(q)
+    mujoco.mj_forward(m, d)
+    gravity = np.abs(d.qfrc_bias[rm.dof_adr])
+    kp = np.abs(m.actuator_gainprm[rm.actuator_ids, 0]) + 1e-9
+    return np.asarray(gravity / kp)
 
 
 def test_relax_drops_and_hold_holds(robot: RobotConfig) -> None:
@@ -110,7 +127,8 @@ def test_relax_drops_and_hold_holds(robot: RobotConfig) -> None:
     held.stop("hold")
     before = held.read_state().positions
     held.advance(1.0)
-    assert np.max(np.abs(held.read_state().positions - before)) < 0.02
+    # Holding the pose it stopped at, a position servo sags by gravity / kp at most.
+    assert np.all(np.abs(held.read_state().positions - before) < np.maximum(0.02, 1.5 * _sag(held, before)))
 
     limp = SimBackend(robot)
     limp.reset(pose)
