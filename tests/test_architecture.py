@@ -37,7 +37,7 @@ ALLOWED: dict[str, set[str]] = {
 HEAVY: dict[str, tuple[str, ...]] = {
     "torch": ("generate.model", "generate.train", "generate.export", "generate.build_model", "cli.gen"),
     "onnx": ("generate.export",),
-    "mujoco": ("robot.model", "robot.collision", "robot.torque", "robot.feasibility", "retarget",
+    "mujoco": ("robot.model", "robot.draft", "robot.collision", "robot.torque", "robot.feasibility", "retarget",
                "backends.sim", "backends.render", "backends.record", "backends.vbus.twin", "session"),
     "mink": ("retarget",),
     "dynamixel_sdk": ("backends.dynamixel", "backends.vbus"),

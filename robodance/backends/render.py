@@ -16,9 +16,11 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING
 
@@ -30,7 +32,16 @@ from robodance.errors import RobodanceError, UsageError
 if TYPE_CHECKING:
     import mujoco
 
-__all__ = ["SimRenderer", "configure_gl", "display_available", "has_display_env", "parse_size"]
+    from robodance.robot.config import RobotConfig
+
+__all__ = [
+    "SimRenderer",
+    "configure_gl",
+    "display_available",
+    "has_display_env",
+    "keypoint_picture",
+    "parse_size",
+]
 
 log = logging.getLogger(__name__)
 
@@ -164,3 +175,41 @@ class SimRenderer:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def keypoint_picture(robot: RobotConfig, path: Path) -> Path:
+    """The robot at home from its (derived) front camera, every keypoint marked and labelled."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import mujoco
+
+    from robodance.backends.sim import SimBackend
+    from robodance.io import atomic_output
+
+    be = SimBackend(robot)
+    m, d = be.model, be.data
+    w, h = 640, 480
+    cam = m.camera("front").id
+    mujoco.mj_forward(m, d)
+    with SimRenderer(m, w, h) as r:
+        img = r.render(d).copy()
+    pos, rot = d.cam_xpos[cam], d.cam_xmat[cam].reshape(3, 3)
+    f = 0.5 * h / math.tan(math.radians(float(m.cam_fovy[cam])) / 2)
+    fig, ax = plt.subplots(figsize=(w / 100, h / 100), dpi=100)
+    ax.imshow(img)
+    for kp, sid in be.robot_model.sites.items():
+        x, y, z = rot.T @ (d.site_xpos[sid] - pos)
+        if z >= 0:
+            continue
+        u, v = 0.5 * w + f * x / -z, 0.5 * h - f * y / -z
+        ax.plot(u, v, "o", ms=5, mfc="red", mec="white")
+        ax.annotate(kp, (u, v), xytext=(6, -6), textcoords="offset points", fontsize=7, color="yellow")
+    ax.set_axis_off()
+    ax.set_title(f"{robot.name}: keypoints at home (front view)", fontsize=8)
+    fig.tight_layout()
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+    return path

@@ -185,44 +185,6 @@ def _init(args: argparse.Namespace) -> int:
     return 0
 
 
-def _picture(robot: Any, path: Path) -> None:
-    """The robot at home from its (derived) front camera, every keypoint marked and labelled."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import mujoco
-
-    from robodance.backends.render import SimRenderer
-    from robodance.backends.sim import SimBackend
-    from robodance.io import atomic_output
-
-    be = SimBackend(robot)
-    m, d = be.model, be.data
-    w, h = 640, 480
-    cam = m.camera("front").id
-    mujoco.mj_forward(m, d)
-    with SimRenderer(m, w, h) as r:
-        img = r.render(d).copy()
-    pos, rot = d.cam_xpos[cam], d.cam_xmat[cam].reshape(3, 3)
-    f = 0.5 * h / math.tan(math.radians(float(m.cam_fovy[cam])) / 2)
-    fig, ax = plt.subplots(figsize=(w / 100, h / 100), dpi=100)
-    ax.imshow(img)
-    for kp, sid in be.robot_model.sites.items():
-        x, y, z = rot.T @ (d.site_xpos[sid] - pos)
-        if z >= 0:
-            continue
-        u, v = 0.5 * w + f * x / -z, 0.5 * h - f * y / -z
-        ax.plot(u, v, "o", ms=5, mfc="red", mec="white")
-        ax.annotate(kp, (u, v), xytext=(6, -6), textcoords="offset points", fontsize=7, color="yellow")
-    ax.set_axis_off()
-    ax.set_title(f"{robot.name}: keypoints at home (front view)", fontsize=8)
-    fig.tight_layout()
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-
-
 def _show(robot: Any, picture: Path | None = None) -> int:
     from robodance.retarget import load_model
     from robodance.retarget.head import head_joints
@@ -258,9 +220,10 @@ def _show(robot: Any, picture: Path | None = None) -> int:
     print("retarget options: " + ", ".join(f"{k}={v}" for k, v in opts.items())
           + (f" (from [retarget]: {', '.join(custom)})" if custom else ""))  # fmt: skip
     if picture is not None:
+        from robodance.backends.render import keypoint_picture
         from robodance.io import check_output_path
 
         check_output_path(picture)
-        _picture(robot, picture)
+        keypoint_picture(robot, picture)
         print(f"wrote {picture}")
     return 0
