@@ -5,6 +5,7 @@
 #   make fuzz-smoke       about FUZZ_SMOKE_S seconds of fuzzing from the seeds
 #   make flash PORT=/dev/ttyUSB0   avrdude, Arduino (optiboot) bootloader at 115200
 #   make size             flash and RAM use
+#   make budget           fails if flash or static RAM is over its budget
 #   make clean
 # Tools: avr-gcc/avr-libc, gcc, clang (libFuzzer), libsimavr-dev + libelf, avrdude, python3 with
 # pytest and dynamixel_sdk for the end-to-end tests (PYTEST; PYTEST_E2E=0 skips them).
@@ -37,12 +38,14 @@ HAL_HDR  := $(wildcard hal/avr/*.h)
 TEST_SRC := $(wildcard tests/*.c)
 TEST_HDR := $(wildcard tests/*.h)
 
-# The AVR build leaves out BULK_WRITE, FAST_BULK_READ and CLEAR (robodance uses none of them;
-# they answer Instruction Error) and the field-by-field check of its EEPROM image (its CRC-16 and
-# layout byte stay), to keep 16 KB of flash with room to spare: AVR_OPTS=-DDXL_NV_CHECK=0 puts
-# the three instructions back (16.5 KB, over the 16 KB budget), AVR_OPTS= everything (16.8 KB). The host
-# tests and the fuzzer have everything.
-AVR_OPTS ?= -DDXL_EXTRA_INSTRUCTIONS=0 -DDXL_NV_CHECK=0
+# Every instruction is in the default build (BULK_WRITE, FAST_BULK_READ and CLEAR too: the SDK's
+# examples use them) with the field-by-field check of a loaded EEPROM image. Budgets, checked by
+# `make budget` (part of `make test`): flash <= FLASH_BUDGET (31 KB of the 32 KB, the rest is
+# Optiboot's 0.5 KB and slack), static RAM (.data + .bss) <= RAM_BUDGET of the 2,048 B; the stack
+# peak is measured in simavr by tests/firmware/test_budgets.py (>= 128 B must stay free).
+AVR_OPTS ?=
+FLASH_BUDGET ?= 31744
+RAM_BUDGET ?= 1750
 AVR_FLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=c99 -Wall -Wextra -Werror \
 	-ffunction-sections -fdata-sections -Icore -Ihal/avr -DDXL_PLATFORM_HEADER=\"dxl_platform.h\" \
 	-flto -mrelax -mcall-prologues -mstrict-X -Wl,--gc-sections $(AVR_OPTS)
@@ -60,7 +63,7 @@ TESTS   := $(BUILD)/test_core
 TESTS_N := $(BUILD)/test_core_nibble
 FUZZER  := $(BUILD)/fuzz_dxl
 
-.PHONY: all test unit fuzz fuzz-smoke fuzz-regressions e2e flash size clean
+.PHONY: all test unit budget fuzz fuzz-smoke fuzz-regressions e2e flash size clean
 
 all: $(ELF) $(HEX) $(CYCLES) $(RDSIM) $(TESTS)
 
@@ -90,11 +93,16 @@ $(TESTS_N): $(CORE_SRC) $(CORE_HDR) $(TEST_SRC) $(TEST_HDR) | $(BUILD)
 $(FUZZER): fuzz/fuzz_dxl.c $(CORE_SRC) $(CORE_HDR) | $(BUILD)
 	$(CLANG) $(FUZZ_FLAGS) -o $@ fuzz/fuzz_dxl.c $(CORE_SRC)
 
-test: unit fuzz-smoke e2e
+test: unit budget fuzz-smoke e2e
 
 unit: $(TESTS) $(TESTS_N)
 	./$(TESTS) $(GOLDEN) $(LOCAL_VECTORS)
 	./$(TESTS_N) $(GOLDEN) $(LOCAL_VECTORS)
+
+budget: $(ELF)
+	@set -- $$($(AVR_SIZE) $(ELF) | awk 'NR == 2 {print $$1 + $$2, $$2 + $$3}'); \
+	echo "flash $$1 B (budget $(FLASH_BUDGET)), static RAM $$2 B (budget $(RAM_BUDGET))"; \
+	test $$1 -le $(FLASH_BUDGET) && test $$2 -le $(RAM_BUDGET) || { echo "over budget"; exit 1; }
 
 # Every saved finding replays cleanly, then a short run from the seeds (a scratch corpus: the
 # committed seeds stay as they are).

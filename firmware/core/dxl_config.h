@@ -42,11 +42,20 @@
 #define DXL_REG_MAX 8 /* data bytes one REG_WRITE can stage per channel (Profile Velocity + Goal) */
 #endif
 
-/* Control table: addresses 0..DXL_TABLE_END-1 exist (Present Temperature (146) is the last). */
-#define DXL_TABLE_END 147u
-/* The longest status packet: a READ of the whole table, every 3 bytes needing a stuffing byte,
- * plus header(4) ID(1) LEN(2) INST(1) ERR(1) CRC(2). A HAL's TX queue must hold this much. */
-#define DXL_TX_MAX (11u + DXL_TABLE_END + DXL_TABLE_END / 3u + 1u)
+/* Indirect Address / Indirect Data entries per channel (the XL430 has 28: 168-223 and 224-251).
+ * Each costs one byte of RAM per channel (an indirect address here points below 147, so it is
+ * held in 8 bits); 16 x 12 channels = 192 B is what the ATmega328P's 2 KB can spare. Indirect
+ * Address 17-28 (200-223) and Indirect Data 17-28 (240-251) then do not exist: reads give 0 in
+ * the gap and Access Error beyond the end, writes Access Error, as for any address a servo lacks. */
+#ifndef DXL_INDIRECT_N
+#define DXL_INDIRECT_N 16
+#endif
+/* Control table: addresses 0..DXL_TABLE_END-1 exist (the last Indirect Data is the last). */
+#define DXL_TABLE_END (224u + DXL_INDIRECT_N)
+/* The smallest TX queue a HAL may have: the status prefix, LEN/INST/ERR and a stuffed data byte
+ * with the CRC (a status is written in parts as room frees up; a Fast part whole, at most
+ * 4 + DXL_TABLE_END bytes). */
+#define DXL_TX_MAX (4u + DXL_TABLE_END)
 
 /* BULK_WRITE, FAST_BULK_READ and CLEAR: beyond what robodance's host uses (PING READ WRITE
  * REG_WRITE ACTION REBOOT FACTORY_RESET SYNC_READ SYNC_WRITE FAST_SYNC_READ BULK_READ are always
@@ -131,8 +140,8 @@
 #if DXL_REG_MAX < 4 || DXL_REG_MAX > 64
 #error "DXL_REG_MAX must be 4..64"
 #endif
-#if DXL_TABLE_END > 254
-#error "plan entries hold read addresses and lengths in 8 bits (255 = invalid)"
+#if DXL_TABLE_END > 251 || DXL_INDIRECT_N < 1 || DXL_INDIRECT_N > 28
+#error "DXL_INDIRECT_N must be 1..27: plan entries hold read addresses and lengths in 8 bits (255 = invalid)"
 #endif
 #if DXL_PULSE_MIN_US < 100 || DXL_PULSE_MAX_US > 4000 || DXL_PULSE_MIN_US >= DXL_PULSE_MAX_US
 #error "DXL_PULSE_MIN_US / DXL_PULSE_MAX_US out of range"

@@ -78,9 +78,12 @@ void dxl_chan_reboot(dxl_dev_t *d, uint8_t ch)
 {
     dxl_chan_t *c = &d->ch[ch];
     int32_t est = c->est_q8;
+    uint8_t k;
     memset(c, 0, sizeof(*c));
     c->est_q8 = c->cmd_q8 = est;
     c->srl = 2;
+    for (k = 0; k < DXL_INDIRECT_N; k++) /* XL430 defaults: each points at its own data byte */
+        c->ind[k] = (uint8_t)(DXL_ADDR_INDIRECT_DATA + k);
     /* Goal Position starts at Present Position, so torque-on holds still. */
     c->goal = (int16_t)(dxl_q8_round(est) + dxl_homing_in_effect(&d->nv.ch[ch]));
 }
@@ -414,7 +417,9 @@ static void dispatch(dxl_dev_t *d, uint8_t id, uint8_t inst, const uint8_t *prm,
         } else {
             uint16_t addr = u16(prm), len = u16(prm + 2);
             int bad = len == 0 || (uint32_t)addr + len > DXL_TABLE_END;
-            plan_status(d, inst, (uint8_t)ch, bad ? DXL_ERR_ACCESS : DXL_ERR_NONE, addr, bad ? 0 : len);
+            /* An error status still carries the LEN bytes asked for (zeros), as an XL430's does:
+             * the SDK's read*ByteTxRx index the data whatever the error. */
+            plan_status(d, inst, (uint8_t)ch, bad ? DXL_ERR_ACCESS : DXL_ERR_NONE, addr, len);
         }
         return;
     case DXL_INST_WRITE:
@@ -596,6 +601,8 @@ static uint8_t stuff(uint8_t *run, uint8_t b)
 /* Data byte j of a status: PING's Model Number and Firmware Version, or the table. */
 DXL_NOINLINE static uint8_t data_byte(const dxl_dev_t *d, uint8_t inst, dxl_reader_t *r, uint16_t j)
 {
+    if (d->plan.zero)
+        return 0; /* an error status: zeros */
     if (inst != DXL_INST_PING)
         return dxl_reader_next(r);
     return j == 0 ? (uint8_t)(d->model_number & 0xFF) : (j == 1 ? (uint8_t)(d->model_number >> 8) : d->firmware);
@@ -627,7 +634,7 @@ static uint16_t status_head(dxl_dev_t *d, uint8_t id, uint8_t err, const dxl_ent
     dxl_reader_t r;
     if (o->room < 5u)
         return 0;
-    if (n && p->inst != DXL_INST_PING)
+    if (n && p->inst != DXL_INST_PING && !p->zero)
         dxl_reader_init(&r, d, e->ch, e->addr);
     (void)stuff(&run, DXL_INST_STATUS);
     extra = stuff(&run, err);
@@ -648,32 +655,41 @@ static uint16_t status_head(dxl_dev_t *d, uint8_t id, uint8_t err, const dxl_ent
     }
     p->crc = crc;
     p->run = run;
+    p->j = 0;
     p->phase = 2;
     return commit(o, k);
 }
 
+/* The data and the CRC of a status, as far as the room goes (a long one in parts: phase stays 2
+ * until the CRC is out). */
 static uint16_t status_tail(dxl_dev_t *d, const dxl_entry_t *e, dxl_sink_t *o)
 {
     dxl_plan_t *p = &d->plan;
     uint8_t *buf = o->buf, run = p->run, k = o->pos;
-    uint16_t j, n = data_len(p->inst, e), crc = p->crc;
+    uint16_t j = p->j, n = data_len(p->inst, e), crc = p->crc, left = o->room;
     dxl_reader_t r;
-    if ((uint32_t)n + n / 3u + 3u > o->room)
-        return 0;
-    if (n && p->inst != DXL_INST_PING)
-        dxl_reader_init(&r, d, e->ch, (uint8_t)e->addr);
-    for (j = 0; j < n; j++) {
+    if (j < n && p->inst != DXL_INST_PING && !p->zero)
+        dxl_reader_init(&r, d, e->ch, (uint8_t)(e->addr + j));
+    /* a data byte takes at most 2 (a stuffing byte after it), the CRC 2 */
+    for (; j < n && left >= 4u; j++) {
         uint8_t b = data_byte(d, p->inst, &r, j);
         buf[k++] = b;
+        left--;
         crc = dxl_crc_step(crc, b);
         if (stuff(&run, b)) {
             buf[k++] = 0xFD;
+            left--;
             crc = dxl_crc_byte(crc, 0xFD);
         }
     }
-    buf[k++] = (uint8_t)(crc & 0xFF);
-    buf[k++] = (uint8_t)(crc >> 8);
-    p->phase = 0;
+    p->j = (uint8_t)j;
+    p->crc = crc;
+    p->run = run;
+    if (j >= n && left >= 2u) {
+        buf[k++] = (uint8_t)(crc & 0xFF);
+        buf[k++] = (uint8_t)(crc >> 8);
+        p->phase = 0;
+    }
     return commit(o, k);
 }
 
@@ -768,8 +784,9 @@ uint16_t dxl_dev_tx(dxl_dev_t *d, uint32_t now, int tx_idle, uint32_t idle_since
         id = d->nv.ch[e->ch].id;
     }
     view = *e;
-    if ((err & 0x7F) != 0)
-        view.len = 0; /* an error status carries no data */
+    /* An error status of a read carries zeros for the bytes asked for (as an XL430's); other
+     * statuses were planned with no data. */
+    p->zero = (uint8_t)((err & 0x7F) != 0);
     if (p->phase == 0) {
         rdt = (uint32_t)d->nv.ch[e->ch].return_delay * 2u;
         if (e->peer != 0xFF) {
@@ -799,11 +816,11 @@ uint16_t dxl_dev_tx(dxl_dev_t *d, uint32_t now, int tx_idle, uint32_t idle_since
             return (uint16_t)(size + rdt);
         size = (uint16_t)(size + rdt);
     }
-    rdt = status_tail(d, &view, out);
-    if (!rdt)
-        return size;
+    size = (uint16_t)(size + status_tail(d, &view, out));
+    if (p->phase != 0)
+        return size; /* the rest when there is room */
     p->t_ref = now;
     if (++p->i >= p->n)
         p->kind = DXL_PLAN_NONE;
-    return (uint16_t)(size + rdt);
+    return size;
 }

@@ -66,6 +66,7 @@ typedef struct {
     uint8_t reg_addr;       /* REG_WRITE staged: address */
     uint8_t reg_len;        /* REG_WRITE staged: length, 0 = none (Registered Instruction (69)) */
     uint8_t reg_data[DXL_REG_MAX];
+    uint8_t ind[DXL_INDIRECT_N]; /* Indirect Address k (168 + 2k): a table address, or 224 + k */
 } dxl_chan_t;
 
 /* --- reply plan --------------------------------------------------------------------------------- */
@@ -94,6 +95,8 @@ typedef struct {
     uint8_t started;  /* FAST: header sent */
     uint8_t phase;    /* status of entry i: 1 once its header is out (the data follows) */
     uint8_t run;      /* byte-stuffing state after the bytes sent so far */
+    uint8_t j;        /* status of entry i: data bytes sent so far (a long one goes out in parts) */
+    uint8_t zero;     /* status of entry i: an error status, its data bytes are zeros */
     uint16_t total;   /* FAST: LEN announced in the header */
     uint16_t crc;     /* running CRC of the packet being sent */
     uint16_t absorbed;/* FAST: foreign bytes folded in so far for entry i */

@@ -81,7 +81,9 @@ enum {
     DXL_ADDR_VELOCITY_TRAJECTORY = 136,
     DXL_ADDR_POSITION_TRAJECTORY = 140,
     DXL_ADDR_PRESENT_INPUT_VOLTAGE = 144,
-    DXL_ADDR_PRESENT_TEMPERATURE = 146
+    DXL_ADDR_PRESENT_TEMPERATURE = 146,
+    DXL_ADDR_INDIRECT_ADDRESS = 168, /* Indirect Address k (k = 0..DXL_INDIRECT_N-1) at 168 + 2k */
+    DXL_ADDR_INDIRECT_DATA = 224     /* Indirect Data k at 224 + k */
 };
 #define DXL_EEPROM_END 64u /* addresses below are EEPROM, locked while torque is on */
 

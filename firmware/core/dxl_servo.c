@@ -54,6 +54,54 @@ static int32_t target_q8(const dxl_dev_t *d, uint8_t ch)
     return ((int32_t)d->ch[ch].goal - dxl_homing_in_effect(&d->nv.ch[ch])) * 256;
 }
 
+/* The pulse map of a channel: the pulse (us) at tick 0 and at tick 4095, Reverse Mode applied. */
+static void pulse_ends(const dxl_chan_nv_t *nv, int32_t *p0, int32_t *p1)
+{
+    *p0 = nv->pulse_at_0;
+    *p1 = nv->pulse_at_4095;
+    if (nv->drive_mode & 0x01) { /* Reverse Mode: positions count the other way */
+        int32_t s = *p0;
+        *p0 = *p1;
+        *p1 = s;
+    }
+}
+
+/* The board ticks a channel's pulse may stand at: Min/Max Position Limit (48/52, in Present
+ * Position's frame, so less the Homing Offset), and within them the ticks the pulse map takes to
+ * 500..2500 us. */
+static int32_t floor_div(int32_t n, int32_t d) /* d > 0 */
+{
+    int32_t q = n / d;
+    return (n % d != 0 && n < 0) ? q - 1 : q;
+}
+
+DXL_NOINLINE void dxl_tick_range(const dxl_chan_nv_t *nv, int32_t *lo, int32_t *hi)
+{
+    int32_t h = dxl_homing_in_effect(nv), p0, p1, ra, rb;
+    int32_t a = (int32_t)nv->min_position - h, b = (int32_t)nv->max_position - h;
+    pulse_ends(nv, &p0, &p1);
+    *lo = a;
+    *hi = b;
+    if (p1 == p0)
+        return; /* every tick gets the same pulse */
+    /* the ticks where the map gives 500 and 2500 us, to the nearest tick (|us - p0| x 8190 <
+     * 2^31); the pulse's own clamp then takes off the fraction */
+    if (p1 > p0) {
+        ra = floor_div(((int32_t)DXL_PULSE_MIN_US - p0) * 8190 + (p1 - p0), 2 * (p1 - p0));
+        rb = floor_div(((int32_t)DXL_PULSE_MAX_US - p0) * 8190 + (p1 - p0), 2 * (p1 - p0));
+    } else {
+        ra = floor_div((p0 - (int32_t)DXL_PULSE_MAX_US) * 8190 + (p0 - p1), 2 * (p0 - p1));
+        rb = floor_div((p0 - (int32_t)DXL_PULSE_MIN_US) * 8190 + (p0 - p1), 2 * (p0 - p1));
+    }
+    if (ra > *lo)
+        *lo = ra;
+    if (rb < *hi)
+        *hi = rb;
+    if (*lo > *hi) /* the limits lie beyond what 500..2500 us reach: the limit nearest to it
+                    * (the pulse then stays at 500 or 2500 us, by its own clamp) */
+        *lo = *hi = ra > b ? b : a;
+}
+
 /* One frame of the profile: moves c->cmd_q8 towards target. */
 DXL_NOINLINE static void profile_step(dxl_chan_t *c, const dxl_chan_nv_t *nv, int32_t target)
 {
@@ -169,8 +217,18 @@ void dxl_dev_frame_channel(dxl_dev_t *d, uint8_t k, uint32_t now_us)
             c->moving_status = 0;
             return;
         }
-        target = target_q8(d, k);
-        profile_step(c, nv, target);
+        {
+            int32_t lo, hi;
+            dxl_tick_range(nv, &lo, &hi);
+            /* A goal the pulse cannot reach ends where it can (Moving then ends too); the
+             * profile's output never leaves the range, whatever the profile does. */
+            target = clamp(target_q8(d, k), lo * 256, hi * 256);
+            profile_step(c, nv, target);
+            if (c->cmd_q8 < lo * 256 || c->cmd_q8 > hi * 256) {
+                c->cmd_q8 = clamp(c->cmd_q8, lo * 256, hi * 256);
+                c->vel_q8 = 0;
+            }
+        }
         /* Slew model: the horn chases the pulse at the servo's top speed. */
         old = c->est_q8;
         step = c->cmd_q8 - c->est_q8;
@@ -194,14 +252,10 @@ uint16_t dxl_dev_pulse_q3(const dxl_dev_t *d, uint8_t ch)
     int32_t t, p0, p1, q;
     if (ch >= d->nch || !c->torque || c->watchdog == 0xFF)
         return 0;
-    t = (c->cmd_q8 + 128) >> 8;
-    p0 = nv->pulse_at_0;
-    p1 = nv->pulse_at_4095;
-    if (nv->drive_mode & 0x01) { /* Reverse Mode: positions count the other way */
-        int32_t s = p0;
-        p0 = p1;
-        p1 = s;
-    }
+    /* the tick of the profile's output, inside the position limits (always: whatever set it) */
+    dxl_tick_range(nv, &p0, &p1);
+    t = clamp(dxl_q8_round(c->cmd_q8), p0, p1);
+    pulse_ends(nv, &p0, &p1);
     /* Linear map through (0, p0) and (4095, p1), in 1/8 us, rounded; x / 4095 is computed as
      * (x + x / 4096) / 4096 (shifts; exact to the rounding for |x| < 2^31 / 2). */
     {

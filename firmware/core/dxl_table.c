@@ -17,8 +17,9 @@
 #include <string.h>
 
 #include <stddef.h>
+#include <stdint.h>
 
-enum { F_RW = 1, F_SIGNED = 2, F_BOARD = 4 };
+enum { F_RW = 1, F_SIGNED = 2, F_BOARD = 4, F_IND = 8 /* Indirect Data: read-write, by indirect_runs() */ };
 /* Where a field's value lives: the board or channel EEPROM image, the channel's RAM state, or
  * computed (DERIVED, handled by a switch). */
 enum { L_BOARD, L_NV, L_RAM, L_DERIVED };
@@ -37,6 +38,12 @@ typedef struct {
 } field_t;
 
 #define DER L_DERIVED, T_U8, 0
+
+/* Indirect Address k: 2 bytes on the bus, held in 8 bits; it may name 64..146 (the RAM area; the
+ * XL430 takes 64-661) or its own data byte (224 + k, the default). Indirect Data k: 1 byte. */
+#define IA(k) {DXL_ADDR_INDIRECT_ADDRESS + 2 * (k), 2, F_RW, L_RAM, T_U8, offsetof(dxl_chan_t, ind) + (k), 64, DXL_TABLE_END - 1}
+#define ID(k) {DXL_ADDR_INDIRECT_DATA + (k), 1, F_IND, DER, 0, 0}
+DXL_STATIC_ASSERT(DXL_INDIRECT_N == 16, the_field_table_lists_16_indirect_entries);
 
 /* In address order. */
 static const field_t fields[] DXL_PROGMEM = {
@@ -78,6 +85,12 @@ static const field_t fields[] DXL_PROGMEM = {
     {DXL_ADDR_POSITION_TRAJECTORY, 4, F_SIGNED, DER, 0, 0},
     {DXL_ADDR_PRESENT_INPUT_VOLTAGE, 2, F_BOARD, DER, 0, 0},
     {DXL_ADDR_PRESENT_TEMPERATURE, 1, F_BOARD, DER, 0, 0},
+    /* Indirect Address 1..16 (168..199), then Indirect Data 1..16 (224..239): a write there goes
+     * to the addresses they name (indirect_runs()). */
+    IA(0), IA(1), IA(2), IA(3), IA(4), IA(5), IA(6), IA(7),
+    IA(8), IA(9), IA(10), IA(11), IA(12), IA(13), IA(14), IA(15),
+    ID(0), ID(1), ID(2), ID(3), ID(4), ID(5), ID(6), ID(7),
+    ID(8), ID(9), ID(10), ID(11), ID(12), ID(13), ID(14), ID(15),
 };
 #define NFIELDS ((uint8_t)(sizeof(fields) / sizeof(fields[0])))
 
@@ -135,7 +148,7 @@ int32_t dxl_homing_in_effect(const dxl_chan_nv_t *nv)
  * value is implementation-defined in C99); valid for |q8| < 2^30. */
 int32_t dxl_q8_round(int32_t q8)
 {
-    return (int32_t)(((uint32_t)q8 + 0x40000080ul) >> 8) - 0x400000l;
+    return (int32_t)((uint32_t)((uint32_t)q8 + 0x40000080u) >> 8) - 0x400000l; /* (32-bit wrap: not ul) */
 }
 
 /* Ticks x 256 per frame -> 0.229 rev/min: x 50 frames/s x 60 s / (4096 ticks x 0.229 x 256),
@@ -179,6 +192,15 @@ static int32_t field_get_i(const dxl_dev_t *d, uint8_t ch, uint8_t i)
         case T_I16: return *(const int16_t *)(const void *)p;
         default: return *(const int32_t *)(const void *)p;
         }
+    }
+    if (f_addr(i) >= DXL_ADDR_INDIRECT_DATA) {
+        /* Indirect Data k: the byte at the address Indirect Address k names (its own: 0). */
+        uint8_t to = c->ind[f_addr(i) - DXL_ADDR_INDIRECT_DATA];
+        dxl_reader_t r;
+        if (to >= DXL_ADDR_INDIRECT_ADDRESS)
+            return 0;
+        dxl_reader_init(&r, d, ch, to);
+        return dxl_reader_next(&r);
     }
     switch (f_addr(i)) {
     case DXL_ADDR_MODEL_NUMBER: return d->model_number;
@@ -302,6 +324,11 @@ static dxl_err_t check_value(const dxl_dev_t *d, uint8_t ch, uint8_t i, int32_t 
             return DXL_ERR_DATA_RANGE;
         break;
     case DXL_ADDR_VELOCITY_LIMIT: p->vel_limit = v; break;
+    default:
+        if (addr >= DXL_ADDR_INDIRECT_ADDRESS && v > DXL_ADDR_PRESENT_TEMPERATURE &&
+            v != DXL_ADDR_INDIRECT_DATA + (addr - DXL_ADDR_INDIRECT_ADDRESS) / 2)
+            return DXL_ERR_DATA_RANGE; /* only the RAM area below 147, or its own data byte */
+        break;
     case DXL_ADDR_MAX_POSITION: p->max_pos = v; break;
     case DXL_ADDR_MIN_POSITION: p->min_pos = v; break;
     case DXL_ADDR_BUS_WATCHDOG:
@@ -316,7 +343,33 @@ static dxl_err_t check_value(const dxl_dev_t *d, uint8_t ch, uint8_t i, int32_t 
                                            : (v < p->min_pos || v > p->max_pos))
             return DXL_ERR_DATA_LIMIT;
         break;
-    default: break;
+    }
+    return DXL_ERR_NONE;
+}
+
+static dxl_err_t check(const dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len,
+                       uint8_t *first);
+
+/* A write to Indirect Data [addr, addr + len): the bytes go to the addresses their Indirect
+ * Addresses name, in runs of consecutive addresses (Goal Position through 4 entries naming
+ * 116..119 is one 4-byte write there). Checks every run (apply = 0) or applies them (1). */
+static dxl_err_t indirect_runs(dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len,
+                               int apply)
+{
+    const uint8_t *to = d->ch[ch].ind + (addr - DXL_ADDR_INDIRECT_DATA);
+    uint16_t i = 0, j;
+    while (i < len) {
+        uint8_t hint = NFIELDS;
+        dxl_err_t err;
+        if (to[i] >= DXL_ADDR_INDIRECT_ADDRESS)
+            return DXL_ERR_ACCESS; /* an entry that names nothing (its own byte) */
+        for (j = (uint16_t)(i + 1u); j < len && to[j] == (uint8_t)(to[j - 1u] + 1u); j++)
+            ;
+        err = apply ? dxl_table_write_hint(d, ch, to[i], data + i, (uint16_t)(j - i), &hint)
+                    : check(d, ch, to[i], data + i, (uint16_t)(j - i), &hint);
+        if (err != DXL_ERR_NONE)
+            return err;
+        i = j;
     }
     return DXL_ERR_NONE;
 }
@@ -332,6 +385,8 @@ static dxl_err_t check(const dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint
     uint8_t i = *first;
     if (len == 0 || (uint32_t)addr + len > DXL_TABLE_END)
         return DXL_ERR_ACCESS;
+    if (addr >= DXL_ADDR_INDIRECT_DATA) /* (the check only reads the device) */
+        return indirect_runs((dxl_dev_t *)(uintptr_t)d, ch, addr, data, len, 0);
     if (i >= NFIELDS || f_addr(i) != addr)
         *first = i = field_at((uint8_t)addr);
     p.min_pos = nv->min_position;
@@ -346,7 +401,7 @@ static dxl_err_t check(const dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint
         flags = f_flags(i);
         if (a + size > end)
             return DXL_ERR_DATA_LENGTH;
-        if (!(flags & F_RW))
+        if (!(flags & F_RW)) /* read-only, or Indirect Data after other fields */
             return DXL_ERR_ACCESS;
         if (a < DXL_EEPROM_END && (d->ch[ch].torque || ((flags & F_BOARD) && any_torque(d))))
             return DXL_ERR_ACCESS;
@@ -423,6 +478,8 @@ dxl_err_t dxl_table_write_hint(dxl_dev_t *d, uint8_t ch, uint16_t addr, const ui
     i = *hint;
     if (err != DXL_ERR_NONE)
         return err;
+    if (addr >= DXL_ADDR_INDIRECT_DATA)
+        return indirect_runs(d, ch, addr, data, len, 1);
     /* Fields are contiguous in the table where a write is valid: walk them from the first. */
     for (a = addr; a < end; i++) {
         uint8_t size = f_size(i);
@@ -435,7 +492,7 @@ dxl_err_t dxl_table_write_hint(dxl_dev_t *d, uint8_t ch, uint16_t addr, const ui
 int dxl_table_prepare(uint16_t addr, uint16_t len, dxl_prep_t *p)
 {
     uint8_t i;
-    if (addr < DXL_EEPROM_END || addr == DXL_ADDR_GOAL_VELOCITY || (uint32_t)addr + len > DXL_TABLE_END)
+    if (addr < DXL_EEPROM_END || addr == DXL_ADDR_GOAL_VELOCITY || addr >= DXL_ADDR_INDIRECT_ADDRESS)
         return 0;
     i = field_at((uint8_t)addr);
     if (i >= NFIELDS || f_size(i) != len || !(f_flags(i) & F_RW))

@@ -52,6 +52,9 @@ int dxl_table_nv_ok(const dxl_dev_t *d);
 /* Homing Offset in effect: the XL430 ignores values outside +-1024 in Position Control Mode
  * (e-Manual XL430-W250, Homing Offset (20) note). */
 int32_t dxl_homing_in_effect(const dxl_chan_nv_t *nv);
+/* The board ticks (no Homing Offset) a channel's pulse may take: Min/Max Position Limit within
+ * what the pulse map reaches in 500..2500 us. The pulse and the profile stay inside it. */
+void dxl_tick_range(const dxl_chan_nv_t *nv, int32_t *lo, int32_t *hi);
 /* Ticks x 256 -> the nearest tick. */
 int32_t dxl_q8_round(int32_t q8);
 /* Ticks x 256 per 20 ms frame -> 0.229 rev/min (the velocity unit of the table). */

@@ -15,7 +15,8 @@
  *   - dxl_dev_tx writes within the room it was given (the bytes still queued are untouched), and
  *     says how much it wrote;
  *   - the persisted image always passes its own validation (IDs unique and <= 252, ranges);
- *   - every pulse is 0 or inside [DXL_PULSE_MIN_US, DXL_PULSE_MAX_US];
+ *   - every pulse is 0 or inside [DXL_PULSE_MIN_US, DXL_PULSE_MAX_US], and inside what the
+ *     channel's Min/Max Position Limit map to;
  *   - the reply plan stays inside its array;
  *   - every complete status packet on the wire has a good CRC (unless a Fast Sync/Bulk Read,
  *     whose packet is shared with foreign IDs, was answered, or an instruction arrived while a
@@ -81,6 +82,21 @@ static void check_state(const world_t *w, int full)
         uint16_t p = dxl_dev_pulse_q3(d, k);
         if (p != 0 && (p < DXL_PULSE_MIN_US * 8u || p > DXL_PULSE_MAX_US * 8u))
             FAIL("pulse out of range");
+        if (p != 0) {
+            /* inside what Min/Max Position Limit map to (half a tick and an 1/8 us of slack), or
+             * at an end of 500..2500 us where the limits lie beyond what those reach */
+            const dxl_chan_nv_t *nv = &d->nv.ch[k];
+            int32_t h = (nv->homing_offset >= -1024 && nv->homing_offset <= 1024) ? nv->homing_offset : 0;
+            double a = (nv->drive_mode & 1) ? nv->pulse_at_4095 : nv->pulse_at_0;
+            double b = (nv->drive_mode & 1) ? nv->pulse_at_0 : nv->pulse_at_4095;
+            double ua = a + (b - a) * ((double)nv->min_position - h) / 4095.0;
+            double ub = a + (b - a) * ((double)nv->max_position - h) / 4095.0;
+            double slack = (b > a ? b - a : a - b) / 8190.0 + 0.25, us = p / 8.0;
+            double l = ua < ub ? ua : ub, u = ua < ub ? ub : ua;
+            int reach = l <= DXL_PULSE_MAX_US && u >= DXL_PULSE_MIN_US;
+            if (reach && (us < l - slack || us > u + slack))
+                FAIL("pulse outside the position limits");
+        }
     }
 }
 

@@ -1,8 +1,12 @@
 /* rdsim: boots the real RD-PWM12 AVR ELF in libsimavr (1.6) with its UART on a pseudo-terminal,
  * so the official dynamixel_sdk (or robodance) talks to it as to a serial port.
  *
- *   rdsim FIRMWARE.elf --link PATH [--eeprom FILE]
+ *   rdsim FIRMWARE.elf --link PATH [--eeprom FILE] [--reset-on-open MS]
  *
+ * --reset-on-open MS plays an Arduino whose USB-serial chip resets it when a client opens the
+ * port (DTR): every open of the pty (seen with inotify) power-cycles the MCU, and for MS ms the
+ * bootloader has the line (the host's bytes are lost, as on a real Uno: about 1000 ms with the
+ * old bootloader, 500 ms or more with optiboot).
  * PATH becomes a symlink to the pty slave (unique per run; removed on exit). Lines starting with
  * "RDSIM " on stdout are this harness's (simavr prints its own lines too). Commands on stdin:
  *   pulses          -> "RDSIM pulses w0 ... w11": last pulse width of each channel in us
@@ -14,6 +18,11 @@
  *   temp MV         -> set the temperature sensor output (314 counts = 25 deg C = 338 mV)
  *   reset           -> power-cycle the MCU (RAM lost, EEPROM kept)
  *   reset_stats
+ *   stack ADDR      -> "RDSIM stack peak=N low=A": the deepest the stack has reached since boot,
+ *                      in bytes below RAMEND (RAM from ADDR, the end of .bss, up to RAMEND is
+ *                      painted 0xA5 at every reset; the first unpainted byte above ADDR is
+ *                      the lowest the stack went)
+ *   opens           -> "RDSIM opens N": client opens of the pty seen (with --reset-on-open)
  *   quit            -> exit (EEPROM saved to --eeprom FILE first)
  * and for debugging: pc (core state), peek ADDR (a data-space byte), watch PC (log when reached,
  * with trace on), trace on|off (PATH.trace: bytes in and out, UCSR0B writes, with cycle counts),
@@ -39,6 +48,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/inotify.h>
 #include <sys/prctl.h>
 #include <termios.h>
 #include <time.h>
@@ -109,6 +119,12 @@ typedef struct {
     int nwatch;
     char line[256];
     size_t nline;
+    /* --reset-on-open */
+    int boot_ms;                 /* 0: off */
+    int inotify;
+    double boot_until;           /* wall time the bootloader lets go of the line */
+    uint32_t opens;
+    char slave_name[128];
 } sim_t;
 
 static sim_t S;
@@ -488,6 +504,25 @@ static void quit(int code)
     _exit(code); /* uart threads/joins of simavr parts would hang here otherwise */
 }
 
+#define PAINT 0xA5u
+/* Paint the RAM above the registers and I/O with PAINT: crt0 then writes .data and clears .bss,
+ * and the stack overwrites what it reaches. */
+static void paint_ram(void)
+{
+    memset(S.avr->data + 0x100, PAINT, S.avr->ramend + 1u - 0x100u);
+}
+
+static void power_cycle(void)
+{
+    avr_reset(S.avr); /* drops the cycle timers too */
+    paint_ram();
+    no_level_polling();
+    S.pending = 0;
+    S.out_head = S.out_tail; /* a power cut: bytes not yet out are lost */
+    S.out_timer_on = 0;
+    avr_cycle_timer_register(S.avr, SLICE_CYCLES, slice, NULL);
+}
+
 static void command(const char *cmd)
 {
     int k;
@@ -578,13 +613,15 @@ static void command(const char *cmd)
         avr_raise_irq(avr_io_getirq(S.avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_TEMP), (uint32_t)atoi(cmd + 5));
         printf("RDSIM ok\n");
     } else if (!strcmp(cmd, "reset")) {
-        avr_reset(S.avr); /* drops the cycle timers too */
-        no_level_polling();
-        S.pending = 0;
-        S.out_head = S.out_tail; /* a power cut: bytes not yet out are lost */
-        S.out_timer_on = 0;
-        avr_cycle_timer_register(S.avr, SLICE_CYCLES, slice, NULL);
+        power_cycle();
         printf("RDSIM ok\n");
+    } else if (!strncmp(cmd, "stack ", 6)) {
+        uint32_t a = (uint32_t)strtoul(cmd + 6, NULL, 0), top = S.avr->ramend;
+        while (a <= top && S.avr->data[a] == PAINT)
+            a++;
+        printf("RDSIM stack peak=%u low=0x%x\n", top >= a ? top - a + 1u : 0u, a);
+    } else if (!strcmp(cmd, "opens")) {
+        printf("RDSIM opens %u\n", S.opens);
     } else if (!strcmp(cmd, "quit")) {
         printf("RDSIM bye\n");
         quit(0);
@@ -598,12 +635,28 @@ static void service(void)
 {
     uint8_t buf[512];
     ssize_t n;
-    struct pollfd fds[2] = {{S.master, POLLIN, 0}, {0, POLLIN, 0}};
-    if (poll(fds, 2, 0) <= 0)
+    struct pollfd fds[3] = {{S.master, POLLIN, 0}, {0, POLLIN, 0}, {S.inotify, POLLIN, 0}};
+    if (poll(fds, S.inotify >= 0 ? 3 : 2, 0) <= 0)
         return;
+    if (S.inotify >= 0 && (fds[2].revents & POLLIN)) {
+        /* A client opened the port: DTR resets the board, the bootloader has the line. */
+        char ev[4096];
+        ssize_t m = read(S.inotify, ev, sizeof(ev));
+        for (ssize_t off = 0; off + (ssize_t)sizeof(struct inotify_event) <= m;) {
+            const struct inotify_event *e = (const struct inotify_event *)(const void *)(ev + off);
+            if (e->mask & IN_OPEN) {
+                S.opens++;
+                power_cycle();
+                S.boot_until = wall_s() + S.boot_ms / 1000.0;
+            }
+            off += (ssize_t)sizeof(struct inotify_event) + e->len;
+        }
+    }
     if (fds[0].revents & POLLIN) {
         n = read(S.master, buf, sizeof(buf));
         read_host_baud();
+        if (S.boot_ms && wall_s() < S.boot_until)
+            n = 0; /* the bootloader has the line: lost to the firmware */
         if (baud_mismatch()) {
             S.baud_dropped += n > 0 ? (uint64_t)n : 0u;
             n = 0;
@@ -657,6 +710,13 @@ static int open_pty(void)
     S.slave = open(name, O_RDWR | O_NOCTTY);
     if (S.slave < 0)
         return -1;
+    snprintf(S.slave_name, sizeof(S.slave_name), "%s", name);
+    S.inotify = -1;
+    if (S.boot_ms) { /* watched after our own open: only the client's opens count */
+        S.inotify = inotify_init1(IN_NONBLOCK);
+        if (S.inotify < 0 || inotify_add_watch(S.inotify, name, IN_OPEN) < 0)
+            return -1;
+    }
     tcgetattr(S.slave, &tio);
     cfmakeraw(&tio);
     tcsetattr(S.slave, TCSANOW, &tio);
@@ -681,13 +741,15 @@ int main(int argc, char **argv)
     for (k = 1; k < argc; k++) {
         if (!strcmp(argv[k], "--link") && k + 1 < argc)
             snprintf(S.link, sizeof(S.link), "%s", argv[++k]);
+        else if (!strcmp(argv[k], "--reset-on-open") && k + 1 < argc)
+            S.boot_ms = atoi(argv[++k]);
         else if (!strcmp(argv[k], "--eeprom") && k + 1 < argc)
             snprintf(S.eeprom_file, sizeof(S.eeprom_file), "%s", argv[++k]);
         else
             elf = argv[k];
     }
     if (!elf || !S.link[0]) {
-        fprintf(stderr, "usage: rdsim FIRMWARE.elf --link PATH [--eeprom FILE]\n");
+        fprintf(stderr, "usage: rdsim FIRMWARE.elf --link PATH [--eeprom FILE] [--reset-on-open MS]\n");
         return 2;
     }
     signal(SIGPIPE, SIG_IGN);
@@ -704,6 +766,7 @@ int main(int argc, char **argv)
     fw.frequency = F_CPU;
     fw.vcc = fw.avcc = 5000;
     avr_load_firmware(S.avr, &fw);
+    paint_ram();
     S.avr->frequency = F_CPU;
     S.avr->vcc = S.avr->avcc = 5000;
     S.avr->log = LOG_ERROR;

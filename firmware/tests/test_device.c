@@ -111,13 +111,16 @@ void test_dev_sync_read_back_to_back(void)
     /* With RDT 0 the 180 bytes go out without a gap: 10 us per byte on the wire. */
     CHECK_EQ(B.nout, 12 * 15);
     CHECK_EQ(B.out_t[B.nout - 1] - B.out_t[0], (B.nout - 1) * 10);
-    /* A range past the table: every listed channel answers Access Error, no data. */
-    prm[0] = 140;
+    /* A range past the table: every listed channel answers Access Error, with the 10 bytes
+     * asked for as zeros (as an XL430: the SDK's getData indexes them whatever the error). */
+    prm[0] = 236;
     prm[2] = 10;
     ask(DXL_BROADCAST_ID, DXL_INST_SYNC_READ, prm, 6);
     CHECK_EQ(statuses(ids, errs, 16), 2);
     CHECK_EQ(errs[0], DXL_ERR_ACCESS);
-    CHECK_EQ(B.nout, 22);
+    CHECK_EQ(B.nout, 2 * (11 + 10));
+    CHECK_EQ(B.out[9], 0);
+    CHECK_EQ(B.out[18], 0);
 }
 
 /* Bytes of a status packet another device would send. */
@@ -376,8 +379,10 @@ void test_dev_bad_input(void)
     CHECK_EQ(errs[0] = B.out[8], DXL_ERR_DATA_LENGTH);
     ask(1, DXL_INST_WRITE, prm, 2); /* WRITE needs address and data */
     CHECK_EQ(B.out[8], DXL_ERR_DATA_LENGTH);
-    ask(1, DXL_INST_READ, (const uint8_t *)"\x90\x00\x08\x00", 4); /* 144..151: past the table */
+    ask(1, DXL_INST_READ, (const uint8_t *)"\xEC\x00\x08\x00", 4); /* 236..243: past the table */
     CHECK_EQ(B.out[8], DXL_ERR_ACCESS);
+    CHECK_EQ(B.nout, 11u + 8u); /* with 8 zeros */
+    CHECK_EQ(B.out[5] | (B.out[6] << 8), 4 + 8);
     CHECK_EQ(ask(DXL_BROADCAST_ID, DXL_INST_READ, prm, 4), 0);
     CHECK_EQ(ask(1, DXL_INST_SYNC_READ, prm, 5), 0); /* sync read needs the broadcast ID */
     /* A bad CRC gets no answer and does not act. */
@@ -472,4 +477,71 @@ void test_dev_random_bytes_never_wedge(void)
         }
     }
     CHECK(ok);
+}
+
+/* Status data of the one status in B (destuffed) into data; returns its error number. */
+static uint8_t one_status(uint8_t *data, size_t *ndata)
+{
+    uint8_t id = 0, err = 0xFF;
+    CHECK(pkt_status(B.out, B.nout, &id, &err, data, ndata) == B.nout);
+    return err;
+}
+
+void test_dev_indirect_address(void)
+{
+    /* The SDK's indirect_address example: Goal Position (116..119) and LED (65) written through
+     * Indirect Data 1..5, Moving (122) and Present Position (132..135) read through 6..10. */
+    static const uint8_t to[10] = {116, 117, 118, 119, 65, 122, 132, 133, 134, 135};
+    uint8_t prm[16], data[300];
+    size_t n = 0;
+    int k;
+    bench_init(&B, 2);
+    B.frames = 1;
+    for (k = 0; k < 10; k++) {
+        uint8_t w[4] = {(uint8_t)(168 + 2 * k), 0, to[k], 0};
+        ask(1, DXL_INST_WRITE, w, 4);
+        CHECK_EQ(one_status(data, &n), DXL_ERR_NONE);
+    }
+    w8(1, 64, 1);
+    /* goal 3000 and LED on in one write of 5 bytes at 224 */
+    prm[0] = 224; prm[1] = 0; prm[2] = 0xB8; prm[3] = 0x0B; prm[4] = 0; prm[5] = 0; prm[6] = 1;
+    ask(1, DXL_INST_WRITE, prm, 7);
+    CHECK_EQ(one_status(data, &n), DXL_ERR_NONE);
+    CHECK_EQ(dxl_table_get(&B.dev, 0, 116, NULL), 3000);
+    CHECK_EQ(dxl_table_get(&B.dev, 0, 65, NULL), 1);
+    CHECK_EQ(dxl_table_get(&B.dev, 1, 65, NULL), 0); /* channel 2's indirect table is its own */
+    bench_run(&B, 2000000);
+    /* read 5 bytes at 229: Moving, then Present Position */
+    ask(1, DXL_INST_READ, (const uint8_t *)"\xE5\x00\x05\x00", 4);
+    CHECK_EQ(one_status(data, &n), DXL_ERR_NONE);
+    CHECK_EQ(n, 5);
+    CHECK_EQ(data[0], 0);
+    CHECK_EQ(data[1] | (data[2] << 8), 3000);
+    CHECK_EQ(data[1] | (data[2] << 8), dxl_table_get(&B.dev, 0, 132, NULL));
+    /* A goal out of range through the indirect bytes: refused, nothing changes. */
+    prm[2] = 0xFF; prm[3] = 0x1F;
+    ask(1, DXL_INST_WRITE, prm, 7);
+    CHECK_EQ(one_status(data, &n), DXL_ERR_DATA_RANGE);
+    CHECK_EQ(dxl_table_get(&B.dev, 0, 116, NULL), 3000);
+    /* Indirect Address rules: only 64..146 or its own data byte; EEPROM (ID) is refused. */
+    ask(1, DXL_INST_WRITE, (const uint8_t *)"\xA8\x00\x07\x00", 4);
+    CHECK_EQ(one_status(data, &n), DXL_ERR_DATA_RANGE);
+    ask(1, DXL_INST_WRITE, (const uint8_t *)"\xA8\x00\xA0\x00", 4); /* 160: nothing */
+    CHECK_EQ(one_status(data, &n), DXL_ERR_DATA_RANGE);
+    ask(1, DXL_INST_WRITE, (const uint8_t *)"\xA8\x00\xE0\x00", 4); /* 224: its own */
+    CHECK_EQ(one_status(data, &n), DXL_ERR_NONE);
+    ask(1, DXL_INST_WRITE, (const uint8_t *)"\xE0\x00\x05", 3); /* Indirect Data 1 names nothing */
+    CHECK_EQ(one_status(data, &n), DXL_ERR_ACCESS);
+    ask(1, DXL_INST_WRITE, (const uint8_t *)"\xC8\x00\x40\x00", 4); /* Indirect Address 17 */
+    CHECK_EQ(one_status(data, &n), DXL_ERR_ACCESS);
+    /* REBOOT puts the defaults back (RAM area). */
+    ask(1, DXL_INST_REBOOT, NULL, 0);
+    CHECK_EQ(dxl_table_get(&B.dev, 0, 170, NULL), 225);
+    /* The whole table in one READ: longer than the TX ring holds at once, sent in parts. */
+    ask(1, DXL_INST_READ, (const uint8_t *)"\x00\x00\xF0\x00", 4);
+    CHECK_EQ(one_status(data, &n), DXL_ERR_NONE);
+    CHECK_EQ(n, DXL_TABLE_END);
+    CHECK_EQ(data[0] | (data[1] << 8), 21060);
+    CHECK_EQ(data[168], 224);
+    CHECK_EQ(data[239], 0);
 }

@@ -57,6 +57,7 @@ int main(int argc, char **argv)
     TEST(test_servo_time_based);
     TEST(test_servo_slew_and_moving);
     TEST(test_servo_homing_offset);
+    TEST(test_servo_clamp_property);
     TEST(test_watchdog);
     TEST(test_voltage_and_temperature);
     TEST(test_dev_ping_and_broadcast);
@@ -72,6 +73,7 @@ int main(int argc, char **argv)
     TEST(test_dev_id_and_baud_change);
     TEST(test_dev_mid_packet_host_stop);
     TEST(test_dev_random_bytes_never_wedge);
+    TEST(test_dev_indirect_address);
     g_check.test = "golden";
     for (k = 1; k < argc; k++)
         golden_run(argv[k]);

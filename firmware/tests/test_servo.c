@@ -1,4 +1,5 @@
 /* Servo scheduling: pulse map, profiles, slew model, watchdog, supply monitoring. */
+#include <stdio.h>
 #include <string.h>
 
 #include "bench.h"
@@ -106,6 +107,8 @@ void test_servo_profile_trapezoid(void)
     int k, n = 0, vmax_frames = 0, accel_ok = 1;
     int32_t last = 2048, v, vprev = 0;
     fresh(1);
+    CHECK_EQ(wr(0, 14, 500, 2), DXL_ERR_NONE); /* every tick within 500..2500 us */
+    CHECK_EQ(wr(0, 16, 2500, 2), DXL_ERR_NONE);
     /* Acceleration 20 x 214.577 rev/min^2 = 500 Q8 ticks/frame^2 (1.95 ticks/frame^2); ramps of
      * 16 frames and 250 ticks each way, then a cruise at Profile Velocity 100 (8004 Q8/frame). */
     CHECK_EQ(wr(0, 108, 20, 4), DXL_ERR_NONE);
@@ -156,6 +159,8 @@ void test_servo_slew_and_moving(void)
 {
     int k;
     fresh(1);
+    CHECK_EQ(wr(0, 14, 500, 2), DXL_ERR_NONE); /* every tick within 500..2500 us */
+    CHECK_EQ(wr(0, 16, 2500, 2), DXL_ERR_NONE);
     /* Velocity Limit 100 x 0.229 rev/min: the horn moves 30.5 ticks per frame at most. */
     CHECK_EQ(wr(0, 44, 100, 4), DXL_ERR_NONE);
     CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
@@ -279,4 +284,94 @@ void test_voltage_and_temperature(void)
     CHECK_EQ(get(0, 146), 81);
     CHECK_EQ(get(0, 70), 4);
     CHECK_EQ(get(0, 64), 1);
+}
+
+static uint32_t rng_state = 12345u;
+static int32_t rnd(int32_t lo, int32_t hi) /* uniform in [lo, hi] */
+{
+    rng_state = rng_state * 1103515245u + 12345u;
+    return lo + (int32_t)((rng_state >> 8) % (uint32_t)(hi - lo + 1));
+}
+
+/* Property: whatever the calibration, limits, Homing Offset, profile and goal stream (goals every
+ * frame, as a flood of late packets leaves them), every pulse sent lies inside 500..2500 us and
+ * inside what Min/Max Position Limit map to; once the goal holds still, Present Position is the
+ * position of the pulse being sent (not the goal, when the goal is out of the pulse's reach). */
+void test_servo_clamp_property(void)
+{
+    int trial;
+    for (trial = 0; trial < 400; trial++) {
+        int32_t p0 = rnd(-3000, 4000), p1 = rnd(-1000, 6000), h = rnd(-1024, 1024);
+        int32_t mn = rnd(0, 4095), mx = rnd(0, 4095), f, goal = 0, lo_us, hi_us;
+        int reach;
+        int reverse = rnd(0, 1);
+        if (mn > mx) {
+            int32_t s = mn;
+            mn = mx;
+            mx = s;
+        }
+        if (p1 == p0)
+            p1 = p0 + 1;
+        fresh(1);
+        CHECK_EQ(wr(0, 14, p0, 2), DXL_ERR_NONE);
+        CHECK_EQ(wr(0, 16, p1, 2), DXL_ERR_NONE);
+        CHECK_EQ(wr(0, 20, h, 4), DXL_ERR_NONE);
+        CHECK_EQ(wr(0, 48, mx, 4), DXL_ERR_NONE);
+        CHECK_EQ(wr(0, 52, mn, 4), DXL_ERR_NONE);
+        CHECK_EQ(wr(0, 10, reverse | (rnd(0, 3) == 0 ? 4 : 0), 1), DXL_ERR_NONE);
+        CHECK_EQ(wr(0, 44, rnd(50, 1023), 4), DXL_ERR_NONE);
+        CHECK_EQ(wr(0, 108, rnd(0, 3) ? rnd(1, 300) : 0, 4), DXL_ERR_NONE);
+        CHECK_EQ(wr(0, 112, rnd(0, 3) ? rnd(20, 600) : 0, 4), DXL_ERR_NONE);
+        CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+        {
+            /* the pulses the limits allow, computed here from the map (us at tick t, Homing
+             * Offset taken off), with the hard clamp; half a tick of slack for the rounding */
+            int32_t a = reverse ? p1 : p0, b = reverse ? p0 : p1;
+            double ua = a + (double)(b - a) * (mn - h) / 4095.0, ub = a + (double)(b - a) * (mx - h) / 4095.0;
+            double tick_us = (double)(b > a ? b - a : a - b) / 4095.0 / 2.0 + 0.125;
+            double l = ua < ub ? ua : ub, u = ua < ub ? ub : ua;
+            l = l < 500 ? 500 : l;
+            u = u > 2500 ? 2500 : u;
+            reach = l <= u;
+            if (!reach) /* the limits are out of reach: the nearest end of 500..2500 */
+                l = u = (ua + ub) / 2 < 1500 ? 500 : 2500;
+            lo_us = (int32_t)((l - tick_us) * 8.0) - 1;
+            hi_us = (int32_t)((u + tick_us) * 8.0) + 1;
+        }
+        for (f = 0; f < 300; f++) {
+            uint16_t q;
+            if (f < 200 && rnd(0, 2) == 0) {
+                goal = rnd(mn, mx);
+                (void)wr(0, 116, goal, 4);
+            }
+            frames(1);
+            q = dxl_dev_pulse_q3(&dev, 0);
+            CHECK(q >= 500 * 8 && q <= 2500 * 8);
+            if (q < lo_us || q > hi_us) {
+                printf("     trial %d frame %d: pulse %.3f us outside %.3f..%.3f (p0 %ld p1 %ld h %ld lim %ld..%ld)\n",
+                       trial, f, q / 8.0, lo_us / 8.0, hi_us / 8.0, (long)p0, (long)p1, (long)h, (long)mn, (long)mx);
+                CHECK(0);
+                break;
+            }
+        }
+        for (f = 0; f < 2000 && get(0, 122); f++)
+            frames(1);
+        {
+            /* settled: Present Position is the position of the pulse sent (within a tick) */
+            int32_t a = reverse ? p1 : p0, b = reverse ? p0 : p1, pp = get(0, 132) - h;
+            double us = a + (double)(b - a) * pp / 4095.0, sent = dxl_dev_pulse_q3(&dev, 0) / 8.0;
+            double one = (double)(b > a ? b - a : a - b) / 4095.0 + 0.2;
+            if (us < 500)
+                us = 500;
+            if (us > 2500)
+                us = 2500;
+            if (reach)
+                CHECK(us - sent <= one && sent - us <= one);
+            if (!(pp + h >= mn && pp + h <= mx))
+                printf("     trial %d: pp %ld h %ld mn %ld mx %ld p0 %ld p1 %ld\n", trial, (long)pp, (long)h, (long)mn, (long)mx, (long)p0, (long)p1);
+            CHECK(pp + h >= mn && pp + h <= mx); /* inside the limits, always */
+            CHECK_EQ(get(0, 122), 0); /* arrived: not moving, even if the goal is out of reach */
+            CHECK_EQ(get(0, 140), get(0, 132));
+        }
+    }
 }

@@ -61,7 +61,14 @@ void test_table_read_layout(void)
     CHECK_EQ(all[100], 0);
     CHECK_EQ(all[0], 0x44);
     CHECK_EQ(all[1], 0x52);
-    CHECK_EQ(dxl_table_read(&dev, 0, 146, 2, all), DXL_ERR_ACCESS);
+    CHECK_EQ(all[150], 0);                    /* 147..167: nothing there */
+    CHECK_EQ(all[168], 224);                  /* Indirect Address 1 names its own data byte */
+    CHECK_EQ(all[169], 0);
+    CHECK_EQ(all[168 + 2 * 15], 239);         /* Indirect Address 16 */
+    CHECK_EQ(all[205], 0);                    /* Indirect Address 17-28: not on this board */
+    CHECK_EQ(dxl_table_read(&dev, 0, 146, 2, all), DXL_ERR_NONE);
+    CHECK_EQ(dxl_table_read(&dev, 0, DXL_TABLE_END - 1, 2, all), DXL_ERR_ACCESS);
+    CHECK_EQ(dxl_table_read(&dev, 0, 240, 1, all), DXL_ERR_ACCESS); /* Indirect Data 17 */
     CHECK_EQ(dxl_table_read(&dev, 0, 10, 0, all), DXL_ERR_ACCESS);
     /* Reading from the middle of a field gives its upper bytes. */
     CHECK_EQ(rd(0, 17, 1), 3499 >> 8);

@@ -181,8 +181,14 @@ def test_errors_answer_with_the_documented_numbers(sim: Rdsim) -> None:
     assert s.w1(1, 9, 10) == ERR_ACCESS  # EEPROM while torque is on
     [(i, err, _d, ok)] = raw.ask(1, 0x07)  # undefined instruction
     assert (i, err, ok) == (1, ERR_INSTRUCTION, True)
-    [(_i, err, _d, _ok)] = raw.ask(1, Inst.READ, struct.pack("<HH", 140, 10))  # past the table end
+    [(_i, err, data, _ok)] = raw.ask(1, Inst.READ, struct.pack("<HH", 236, 10))  # past the table end
     assert err == ERR_ACCESS
+    assert data == bytes(10)  # as an XL430: the bytes asked for come with the error (zeros)
+    # ... so the SDK's readers never index an empty reply
+    v, res, e = s.ph.read4ByteTxRx(s.port, 1, 238)
+    assert (v, res, e & 0x7F) == (0, sdk.COMM_SUCCESS, ERR_ACCESS)
+    v, res, e = s.ph.read1ByteTxRx(s.port, 1, 240)
+    assert (v, res, e & 0x7F) == (0, sdk.COMM_SUCCESS, ERR_ACCESS)
     [(_i, err, _d, _ok)] = raw.ask(1, Inst.WRITE, b"\x74\x00")  # no data
     assert err == ERR_LENGTH
     [(_i, err, _d, _ok)] = raw.ask(1, Inst.WRITE, b"\x74\x00\x00\x08")  # half of Goal Position

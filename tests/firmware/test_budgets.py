@@ -1,0 +1,106 @@
+"""The default RD-PWM12 build (every instruction) within its budgets: flash <= 31 KB, static RAM
+<= 1,750 B, and the stack's deepest reach, measured in simavr after a workload of every
+instruction with the longest replies, leaves >= 128 B of the 2,048 B free."""
+
+from __future__ import annotations
+
+import subprocess
+from collections.abc import Callable
+
+import pytest
+
+from tests.firmware.rdsim import CHANNELS, ELF, Rdsim
+from tests.sdk_slack import add_timeout_slack
+
+sdk = pytest.importorskip("dynamixel_sdk")
+
+pytestmark = pytest.mark.xdist_group("serial")
+
+FLASH_BUDGET = 31 * 1024
+RAM_BUDGET = 1750
+STACK_SPARE = 128
+RAM_SIZE = 2048
+RAM_START = 0x100
+
+
+def _sizes() -> tuple[int, int]:
+    """(flash, static RAM) of the ELF: .text + .data, .data + .bss."""
+    out = subprocess.run(["avr-size", str(ELF)], check=True, capture_output=True, text=True).stdout
+    text, data, bss = (int(v) for v in out.splitlines()[1].split()[:3])
+    return text + data, data + bss
+
+
+def _bss_end() -> int:
+    out = subprocess.run(["avr-nm", str(ELF)], check=True, capture_output=True, text=True).stdout
+    for line in out.splitlines():
+        parts = line.split()
+        if parts[-1] == "__bss_end":
+            return int(parts[0], 16) - 0x800000
+    raise AssertionError("no __bss_end in the ELF")
+
+
+def test_flash_and_static_ram_budget(firmware_built: None) -> None:
+    flash, ram = _sizes()
+    assert flash <= FLASH_BUDGET, f"flash {flash} B over {FLASH_BUDGET} B"
+    assert ram <= RAM_BUDGET, f"static RAM {ram} B over {RAM_BUDGET} B"
+    # the build has everything: BULK_WRITE, FAST_BULK_READ and CLEAR are in (not Instruction Error)
+    syms = subprocess.run(["avr-nm", str(ELF)], check=True, capture_output=True, text=True).stdout
+    assert "clear_magic" in syms
+
+
+def _workload(port: object, ph: object) -> None:
+    ids = list(range(1, CHANNELS + 1))
+    s = sdk
+    assert ph.broadcastPing(port)[1] == s.COMM_SUCCESS  # type: ignore[attr-defined]
+    for dxl_id in ids:
+        # the whole table in one status (longer than the TX ring: sent in parts), and an error
+        data, res, _ = ph.readTxRx(port, dxl_id, 0, 240)  # type: ignore[attr-defined]
+        assert res == s.COMM_SUCCESS and len(data) == 240
+        _, res, err = ph.read4ByteTxRx(port, dxl_id, 238)  # type: ignore[attr-defined]
+        assert res == s.COMM_SUCCESS and err == 7
+    for k in range(10):  # indirect: 168.. names 116..119 and 132..135
+        addr = (116 + k) if k < 4 else 132 + k - 4
+        assert ph.write2ByteTxRx(port, 1, 168 + 2 * k, addr)[0] == s.COMM_SUCCESS  # type: ignore[attr-defined]
+    assert ph.readTxRx(port, 1, 224, 10)[1] == s.COMM_SUCCESS  # type: ignore[attr-defined]
+    sr = s.GroupSyncRead(port, ph, 64, 83)
+    fsr = s.GroupSyncRead(port, ph, 126, 21)
+    br = s.GroupBulkRead(port, ph)
+    fbr = s.GroupBulkRead(port, ph)
+    sw = s.GroupSyncWrite(port, ph, 116, 4)
+    bw = s.GroupBulkWrite(port, ph)
+    for dxl_id in ids:
+        sr.addParam(dxl_id)
+        fsr.addParam(dxl_id)
+        br.addParam(dxl_id, 64, 83)
+        fbr.addParam(dxl_id, 126, 21)
+        sw.addParam(dxl_id, [0x00, 0x08, 0, 0])
+        bw.addParam(dxl_id, 65, 1, [1])
+    for _ in range(3):
+        assert sr.txRxPacket() == s.COMM_SUCCESS
+        assert fsr.fastSyncRead() == s.COMM_SUCCESS
+        assert br.txRxPacket() == s.COMM_SUCCESS
+        assert fbr.fastBulkRead() == s.COMM_SUCCESS
+        assert sw.txPacket() == s.COMM_SUCCESS
+        assert bw.txPacket() == s.COMM_SUCCESS
+    assert ph.regWriteTxRx(port, 2, 116, 4, [0, 8, 0, 0])[0] == s.COMM_SUCCESS  # type: ignore[attr-defined]
+    assert ph.action(port, 2) == s.COMM_SUCCESS  # type: ignore[attr-defined]
+    assert ph.clearMultiTurn(port, 3)[0] == s.COMM_SUCCESS  # type: ignore[attr-defined]
+    assert ph.reboot(port, 4)[0] == s.COMM_SUCCESS  # type: ignore[attr-defined]
+    assert ph.factoryReset(port, 5, 0x02)[0] == s.COMM_SUCCESS  # type: ignore[attr-defined]
+
+
+def test_stack_peak_leaves_spare(make_sim: Callable[..., Rdsim]) -> None:
+    _flash, ram = _sizes()
+    sim = make_sim()
+    port = add_timeout_slack(sdk.PortHandler(sim.port))
+    assert port.openPort() and port.setBaudRate(1_000_000)
+    try:
+        _workload(port, sdk.PacketHandler(2.0))
+    finally:
+        port.closePort()
+    reply = sim.cmd(f"stack {_bss_end()}")
+    peak = int(reply.split("peak=")[1].split()[0])
+    spare = RAM_SIZE - ram - peak
+    assert peak > 40, reply  # the measurement saw the stack at all
+    print(f"static RAM {ram} B, stack peak {peak} B, spare {spare} B")
+    assert spare >= STACK_SPARE, f"stack peak {peak} B leaves {spare} B of RAM (static {ram} B)"
