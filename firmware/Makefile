@@ -3,7 +3,8 @@
 #   make test             host unit tests (+ golden vectors) + fuzz smoke + simavr end to end
 #   make fuzz             the long libFuzzer run (FUZZ_RUNS executions, FUZZ_JOBS processes)
 #   make fuzz-smoke       about FUZZ_SMOKE_S seconds of fuzzing from the seeds
-#   make flash PORT=/dev/ttyUSB0   avrdude, Arduino (optiboot) bootloader at 115200
+#   make flash PORT=/dev/ttyACM0   avrdude, Arduino (optiboot) bootloader at 115200
+#   make release / arduino   refresh release/rdpwm12.hex / the Arduino sketch folder arduino/rdpwm12/
 #   make size             flash and RAM use
 #   make budget           fails if flash or static RAM is over its budget
 #   make clean
@@ -63,7 +64,7 @@ TESTS   := $(BUILD)/test_core
 TESTS_N := $(BUILD)/test_core_nibble
 FUZZER  := $(BUILD)/fuzz_dxl
 
-.PHONY: all test unit budget fuzz fuzz-smoke fuzz-regressions e2e flash size clean
+.PHONY: all test unit budget release arduino release-check fuzz fuzz-smoke fuzz-regressions e2e flash size clean
 
 all: $(ELF) $(HEX) $(CYCLES) $(RDSIM) $(TESTS)
 
@@ -93,7 +94,7 @@ $(TESTS_N): $(CORE_SRC) $(CORE_HDR) $(TEST_SRC) $(TEST_HDR) | $(BUILD)
 $(FUZZER): fuzz/fuzz_dxl.c $(CORE_SRC) $(CORE_HDR) | $(BUILD)
 	$(CLANG) $(FUZZ_FLAGS) -o $@ fuzz/fuzz_dxl.c $(CORE_SRC)
 
-test: unit budget fuzz-smoke e2e
+test: unit budget release-check fuzz-smoke e2e
 
 unit: $(TESTS) $(TESTS_N)
 	./$(TESTS) $(GOLDEN) $(LOCAL_VECTORS)
@@ -146,9 +147,34 @@ else
 	@echo "simavr end-to-end tests skipped (PYTEST_E2E=$(PYTEST_E2E))"
 endif
 
+# Through the Arduino bootloader: -D (no chip erase: the bootloader stays). With an ISP programmer
+# (PROGRAMMER=usbasp, ...) the chip is erased first, bootloader and all (the firmware needs none).
 flash: $(HEX)
-	@test -n "$(PORT)" || { echo "usage: make flash PORT=/dev/ttyUSB0 [PROGRAMMER=arduino UPLOAD_BAUD=115200]"; exit 2; }
-	$(AVRDUDE) -p m328p -c $(PROGRAMMER) -P $(PORT) -b $(UPLOAD_BAUD) -D -U flash:w:$(HEX):i
+ifeq ($(PROGRAMMER),arduino)
+	@test -n "$(PORT)" || { echo "usage: make flash PORT=/dev/ttyACM0 [UPLOAD_BAUD=115200] | make flash PROGRAMMER=usbasp"; exit 2; }
+	$(AVRDUDE) -p m328p -c arduino -P $(PORT) -b $(UPLOAD_BAUD) -D -U flash:w:$(HEX):i
+else
+	$(AVRDUDE) -p m328p -c $(PROGRAMMER) $(if $(PORT),-P $(PORT)) -U flash:w:$(HEX):i
+endif
+
+# The prebuilt HEX of a release (release/rdpwm12.hex) and the Arduino IDE sketch folder
+# (arduino/rdpwm12/: the sources flat, as the IDE wants them) are made from this build;
+# `make release-check` (part of `make test`) fails when either is not what the sources give.
+RELEASE_HEX := release/rdpwm12.hex
+SKETCH := arduino/rdpwm12
+release: $(HEX)
+	mkdir -p release && cp $(HEX) $(RELEASE_HEX)
+
+arduino:
+	mkdir -p $(SKETCH) && rm -f $(SKETCH)/*.c $(SKETCH)/*.h && cp $(CORE_SRC) $(CORE_HDR) $(HAL_SRC) $(HAL_HDR) $(SKETCH)/
+
+release-check: $(HEX)
+	@cmp -s $(HEX) $(RELEASE_HEX) || { echo "$(RELEASE_HEX) is not what make builds: run make -C firmware release"; exit 1; }
+	@want=$$(cd . && for f in $(CORE_SRC) $(CORE_HDR) $(HAL_SRC) $(HAL_HDR); do basename $$f; done | sort); \
+	have=$$(cd $(SKETCH) && ls *.c *.h | sort); \
+	test "$$want" = "$$have" || { echo "$(SKETCH) does not hold exactly the firmware's sources: run make -C firmware arduino"; exit 1; }; \
+	for f in $(CORE_SRC) $(CORE_HDR) $(HAL_SRC) $(HAL_HDR); do cmp -s $$f $(SKETCH)/$$(basename $$f) || { echo "$(SKETCH)/$$(basename $$f) differs from $$f: run make -C firmware arduino"; exit 1; }; done
+	@echo "release HEX and Arduino sketch folder match the sources"
 
 size: $(ELF)
 	$(AVR_SIZE) --format=avr --mcu=$(MCU) $(ELF) 2>/dev/null || $(AVR_SIZE) -A $(ELF)

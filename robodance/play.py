@@ -53,6 +53,11 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+
+#: The RD-PWM12 board's first move after power-up (DXL_START_VELOCITY, 5 rev/min), rad/s, and
+#: how close its estimate must come to the first pose before the dance starts, rad.
+_BLIND_START_SPEED = 0.5
+_BLIND_SETTLED = 0.01
 F64 = npt.NDArray[np.float64]
 
 
@@ -295,6 +300,21 @@ def play(
     check_start(q_present, robot)
     hold = clamp(q_present, robot)
     first = clamp(chor.sample(start_time + lag * speed), robot)
+    known = bool(getattr(backend, "start_pose_known", True))
+    settle_ticks = 0
+    if not known:
+        # Servos without position feedback: what they report is the board's guess. A ramp from it
+        # would first send them to the guess; instead the first pose goes out at once and the board
+        # moves them there slowly itself (firmware/README.md, power-up), while this waits.
+        log.warning(
+            "%s: the servos report no position, so the start pose is unknown; the board moves them slowly "
+            "into the first pose (a joint moved by hand jumps back at the servo's own speed)",
+            backend.name,
+        )
+        settle_ticks = int(
+            np.ceil((float(np.max(np.abs(first - hold), initial=0.0)) / _BLIND_START_SPEED + 2.0) / dt)
+        )
+        hold = first
 
     stopper = _StopRequest()
     ticks = 0
@@ -329,11 +349,23 @@ def play(
             limiter.reset(hold)
             clock.start()
             last_wall = clock.now()
-            log.info("easing into the first pose at %.2f rad/s", robot.ramp_speed)
-            for q in plan_ramp(hold, first, robot.ramp_speed, dt):
-                if stopper.requested:
-                    break
-                tick("ramp", q)
+            if known:
+                log.info("easing into the first pose at %.2f rad/s", robot.ramp_speed)
+                for q in plan_ramp(hold, first, robot.ramp_speed, dt):
+                    if stopper.requested:
+                        break
+                    tick("ramp", q)
+            else:
+                # the board's first move: hold the first pose until it reports the servos there
+                for _ in range(settle_ticks):
+                    if stopper.requested:
+                        break
+                    tick("ramp", first)
+                    if (
+                        float(np.max(np.abs(np.asarray(state.positions) - first), initial=0.0))
+                        < _BLIND_SETTLED
+                    ):
+                        break
             end = chor.duration
             k = 0
             while not stopper.requested:

@@ -10,6 +10,8 @@
 
 #ifdef DXL_PLATFORM_HEADER
 #include DXL_PLATFORM_HEADER
+#elif defined(ARDUINO_ARCH_AVR)
+#include "dxl_platform.h" /* the Arduino IDE builds the sketch folder without this Makefile's -D */
 #endif
 
 #ifndef DXL_PROGMEM
@@ -46,10 +48,9 @@
  * Each costs one byte of RAM per channel (an indirect address here points below 147, so it is
  * held in 8 bits); 16 x 12 channels = 192 B is what the ATmega328P's 2 KB can spare. Indirect
  * Address 17-28 (200-223) and Indirect Data 17-28 (240-251) then do not exist: reads give 0 in
- * the gap and Access Error beyond the end, writes Access Error, as for any address a servo lacks. */
-#ifndef DXL_INDIRECT_N
+ * the gap and Access Error beyond the end, writes Access Error, as for any address a servo lacks.
+ * (The field table in dxl_table.c lists the 16.) */
 #define DXL_INDIRECT_N 16
-#endif
 /* Control table: addresses 0..DXL_TABLE_END-1 exist (the last Indirect Data is the last). */
 #define DXL_TABLE_END (224u + DXL_INDIRECT_N)
 /* The smallest TX queue a HAL may have: the status prefix, LEN/INST/ERR and a stuffed data byte
@@ -111,6 +112,12 @@
  * 100 rev/min, an SG90 at 4.8 V (0.1 s / 60 deg). */
 #ifndef DXL_DEFAULT_VELOCITY_LIMIT
 #define DXL_DEFAULT_VELOCITY_LIMIT 437u
+#endif
+/* The first move after power-up (the horn's position unknown: the board starts from where its
+ * pulses last stopped, or the middle of the limits) runs at most this fast, 0.229 rev/min units:
+ * 22 = 5 rev/min, 0.53 rad/s (a quarter turn in 3 s), whatever Profile Velocity says. */
+#ifndef DXL_START_VELOCITY
+#define DXL_START_VELOCITY 22u
 #endif
 /* Logic supply limits (0.1 V) for Present Input Voltage (144), measured against the ATmega's
  * 1.1 V band gap (+-10 %, datasheet 28.8): wide enough for USB power with an uncalibrated part. */

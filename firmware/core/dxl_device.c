@@ -88,6 +88,19 @@ void dxl_chan_reboot(dxl_dev_t *d, uint8_t ch)
     c->goal = (int16_t)(dxl_q8_round(est) + dxl_homing_in_effect(&d->nv.ch[ch]));
 }
 
+void dxl_chan_rest(dxl_dev_t *d, uint8_t ch)
+{
+    int32_t t = dxl_q8_round(d->ch[ch].cmd_q8 / 16);
+    uint8_t r = (uint8_t)(t < 1 ? 1 : (t > 255 ? 255 : t));
+    if (d->ch[ch].start == DXL_START_WAIT)
+        return; /* no pulse has gone out since power-up: nothing learnt */
+    d->ch[ch].start = DXL_START_DONE; /* the horn is where the pulses left it: known from now on */
+    if (d->nv.ch[ch].rest != r) {
+        d->nv.ch[ch].rest = r;
+        d->flags |= DXL_DEV_NV_DIRTY;
+    }
+}
+
 int dxl_dev_find(const dxl_dev_t *d, uint8_t id)
 {
     uint8_t k;
@@ -117,10 +130,14 @@ void dxl_dev_init(dxl_dev_t *d, uint8_t nch, const dxl_nv_t *nv, uint32_t now_us
     d->temperature = 25;
     dxl_parser_init(&d->parser, d->rx, sizeof(d->rx));
     for (k = 0; k < nch; k++) {
-        /* The horn's position is unknown at power-up: assume the middle of its limits. */
+        /* The horn's position is unknown at power-up. The best guess is where the pulses last
+         * stopped (a hobby servo stays put without them), else the middle of its limits; no pulse
+         * goes out until a goal comes with torque on, and the move there is slow. */
         const dxl_chan_nv_t *c = &d->nv.ch[k];
-        d->ch[k].est_q8 = ((int32_t)c->min_position + (int32_t)c->max_position) * 128;
+        d->ch[k].est_q8 = c->rest ? (int32_t)c->rest * (16 * 256)
+                                  : ((int32_t)c->min_position + (int32_t)c->max_position) * 128;
         dxl_chan_reboot(d, (uint8_t)k);
+        d->ch[k].start = DXL_START_WAIT;
     }
 }
 

@@ -29,7 +29,8 @@ typedef struct {
     uint8_t drive_mode;       /* (10) bit0 reverse, bit2 time-based profile */
     uint8_t operating_mode;   /* (11) 3 = position (the only mode a hobby servo has) */
     uint8_t shutdown;         /* (63) */
-    uint8_t reserved;
+    uint8_t rest;             /* where the pulses last stopped, ticks / 16 (0: never): the next
+                               * power-up's guess of the horn's position */
 } dxl_chan_nv_t;
 
 typedef struct {
@@ -63,6 +64,8 @@ typedef struct {
     uint8_t moving;         /* (122) */
     uint8_t moving_status;  /* (123) */
     uint8_t shutdown_latched; /* a Shutdown error turned torque off: only REBOOT re-enables it */
+    uint8_t start;          /* power-up: 1 no pulses until a goal comes with torque on, 2 the first
+                             * move (slow), 0 after it (DXL_START_*) */
     uint8_t reg_addr;       /* REG_WRITE staged: address */
     uint8_t reg_len;        /* REG_WRITE staged: length, 0 = none (Registered Instruction (69)) */
     uint8_t reg_data[DXL_REG_MAX];
@@ -191,6 +194,9 @@ dxl_err_t dxl_table_check(const dxl_dev_t *d, uint8_t ch, uint16_t addr, const u
 dxl_err_t dxl_table_reg_write(dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len);
 
 /* Channel-level operations shared by the dispatcher and the servo model. */
+enum { DXL_START_DONE = 0, DXL_START_WAIT = 1, DXL_START_MOVE = 2 };
+/* The pulses of channel ch stop (torque off, watchdog, shutdown): remember where (nv.rest). */
+void dxl_chan_rest(dxl_dev_t *d, uint8_t ch);
 void dxl_chan_reboot(dxl_dev_t *d, uint8_t ch);
 void dxl_chan_latch(dxl_dev_t *d, uint8_t ch, uint8_t bits);
 /* The channel whose ID is id, or -1. */

@@ -102,11 +102,13 @@ DXL_NOINLINE void dxl_tick_range(const dxl_chan_nv_t *nv, int32_t *lo, int32_t *
         *lo = *hi = ra > b ? b : a;
 }
 
-/* One frame of the profile: moves c->cmd_q8 towards target. */
+/* One frame of the profile: moves c->cmd_q8 towards target (the first move after power-up:
+ * velocity-based, at most DXL_START_VELOCITY). */
 DXL_NOINLINE static void profile_step(dxl_chan_t *c, const dxl_chan_nv_t *nv, int32_t target)
 {
     int32_t err = target - c->cmd_q8;
-    if (nv->drive_mode & 0x04) {
+    int first = c->start == DXL_START_MOVE;
+    if ((nv->drive_mode & 0x04) && !first) {
         /* Time-based: reach the target when the move's Profile Velocity ms are up. */
         if (c->tb_left_ms <= DXL_FRAME_US / 1000u || err == 0) {
             c->vel_q8 = err;
@@ -122,6 +124,8 @@ DXL_NOINLINE static void profile_step(dxl_chan_t *c, const dxl_chan_nv_t *nv, in
     }
     {
         int32_t vmax = c->profile_vel ? VEL_UNIT_Q8(c->profile_vel) : INF_Q8;
+        if (first && vmax > VEL_UNIT_Q8(DXL_START_VELOCITY))
+            vmax = VEL_UNIT_Q8(DXL_START_VELOCITY);
         int32_t amax = c->profile_acc ? ACC_UNIT_Q8(c->profile_acc) : INF_Q8;
         int32_t want;
         if (amax == INF_Q8) {
@@ -154,6 +158,8 @@ void dxl_chan_latch(dxl_dev_t *d, uint8_t ch, uint8_t bits)
     dxl_chan_t *c = &d->ch[ch];
     c->hw_error |= bits;
     if (d->nv.ch[ch].shutdown & bits) {
+        if (c->torque)
+            dxl_chan_rest(d, ch);
         c->shutdown_latched = 1;
         c->torque = 0;
         c->cmd_q8 = c->est_q8;
@@ -204,13 +210,14 @@ void dxl_dev_frame_channel(dxl_dev_t *d, uint8_t k, uint32_t now_us)
          * servo; this board releases it (no more pulses) and zeroes the profile, as the XL430. */
         if (c->torque && c->watchdog >= 1 && c->watchdog <= 127 &&
             (uint32_t)(now_us - d->last_instr) > (uint32_t)c->watchdog * DXL_FRAME_US) {
+            dxl_chan_rest(d, k);
             c->watchdog = 0xFF;
             c->profile_vel = 0;
             c->profile_acc = 0;
             c->cmd_q8 = c->est_q8;
             c->goal = (int16_t)(dxl_q8_round(c->est_q8) + dxl_homing_in_effect(nv));
         }
-        if (!c->torque || c->watchdog == 0xFF) {
+        if (!c->torque || c->watchdog == 0xFF || c->start == DXL_START_WAIT) {
             c->vel_q8 = 0;
             c->present_vel = 0;
             c->moving = 0;
@@ -237,6 +244,8 @@ void dxl_dev_frame_channel(dxl_dev_t *d, uint8_t k, uint32_t now_us)
         c->present_vel = (int16_t)dxl_q8_per_frame_to_units(c->est_q8 - old);
         if (c->cmd_q8 != target)
             ms |= 0x02; /* profile ongoing */
+        else if (c->start == DXL_START_MOVE)
+            c->start = DXL_START_DONE; /* the first move is over */
         if (iabs(target - c->est_q8) <= IN_POSITION_Q8)
             ms |= 0x01; /* in position */
         c->moving_status = ms;
@@ -250,8 +259,8 @@ uint16_t dxl_dev_pulse_q3(const dxl_dev_t *d, uint8_t ch)
     const dxl_chan_t *c = &d->ch[ch];
     const dxl_chan_nv_t *nv = &d->nv.ch[ch];
     int32_t t, p0, p1, q;
-    if (ch >= d->nch || !c->torque || c->watchdog == 0xFF)
-        return 0;
+    if (ch >= d->nch || !c->torque || c->watchdog == 0xFF || c->start == DXL_START_WAIT)
+        return 0; /* (after power-up: none until a goal comes with torque on) */
     /* the tick of the profile's output, inside the position limits (always: whatever set it) */
     dxl_tick_range(nv, &p0, &p1);
     t = clamp(dxl_q8_round(c->cmd_q8), p0, p1);

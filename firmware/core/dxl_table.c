@@ -98,15 +98,23 @@ static uint8_t f_addr(uint8_t i) { return DXL_PGM_U8(&fields[i].addr); }
 static uint8_t f_size(uint8_t i) { return DXL_PGM_U8(&fields[i].size); }
 static uint8_t f_flags(uint8_t i) { return DXL_PGM_U8(&fields[i].flags); }
 
-/* Valid write range of field i: the table's, or Homing Offset's +-1,044,479 (255 turns). */
+/* Valid write range of field i: the table's, Homing Offset's +-1,044,479 (255 turns), or Goal
+ * Position's +-1,048,575 (the XL430's extended range: in position mode a goal beyond Min/Max
+ * Position Limit is then a Data Limit Error, as there, not a Data Range Error). */
 static int32_t f_min(uint8_t i)
 {
-    return f_addr(i) == DXL_ADDR_HOMING_OFFSET ? -1044479L : (int16_t)DXL_PGM_U16((const uint16_t *)&fields[i].min);
+    uint8_t a = f_addr(i);
+    return a == DXL_ADDR_HOMING_OFFSET ? -1044479L
+                                       : (a == DXL_ADDR_GOAL_POSITION ? -1048575L
+                                                                      : (int16_t)DXL_PGM_U16((const uint16_t *)&fields[i].min));
 }
 
 static int32_t f_max(uint8_t i)
 {
-    return f_addr(i) == DXL_ADDR_HOMING_OFFSET ? 1044479L : (int16_t)DXL_PGM_U16((const uint16_t *)&fields[i].max);
+    uint8_t a = f_addr(i);
+    return a == DXL_ADDR_HOMING_OFFSET ? 1044479L
+                                       : (a == DXL_ADDR_GOAL_POSITION ? 1048575L
+                                                                      : (int16_t)DXL_PGM_U16((const uint16_t *)&fields[i].max));
 }
 
 /* The field starting exactly at addr, or NFIELDS (binary search: fields are in address order). */
@@ -431,6 +439,8 @@ static void field_set(dxl_dev_t *d, uint8_t ch, uint8_t i, int32_t v)
         if (v && !c->torque)
             /* Time-based: the move from the horn's estimate to the goal takes Profile Velocity ms. */
             c->tb_left_ms = (nv->drive_mode & 0x04) ? c->profile_vel : 0;
+        if (!v && c->torque)
+            dxl_chan_rest(d, ch);
         /* The pulses (re)start where the horn is believed to be. */
         c->cmd_q8 = c->est_q8;
         c->vel_q8 = 0;
@@ -442,6 +452,8 @@ static void field_set(dxl_dev_t *d, uint8_t ch, uint8_t i, int32_t v)
     case DXL_ADDR_GOAL_POSITION:
         /* Time-based profile (Drive Mode bit 2): each new goal is a move of Profile Velocity ms. */
         c->tb_left_ms = (nv->drive_mode & 0x04) ? c->profile_vel : 0;
+        if (c->torque && c->start == DXL_START_WAIT)
+            c->start = DXL_START_MOVE; /* the first goal with torque on: the pulses start */
         break;
     default: break;
     }
@@ -501,8 +513,8 @@ int dxl_table_prepare(uint16_t addr, uint16_t len, dxl_prep_t *p)
     p->addr = (uint8_t)addr;
     p->size = (uint8_t)len;
     p->is_signed = (uint8_t)(f_flags(i) & F_SIGNED);
-    p->lo = (int16_t)DXL_PGM_U16((const uint16_t *)&fields[i].min); /* not Homing Offset: RAM only */
-    p->hi = (int16_t)DXL_PGM_U16((const uint16_t *)&fields[i].max);
+    p->lo = f_min(i); /* (Goal Position's extended range included) */
+    p->hi = f_max(i);
     p->off = DXL_PGM_U8(&fields[i].off);
     p->wide = (uint8_t)(DXL_PGM_U8(&fields[i].type) != T_U8);
     return 1;
@@ -525,6 +537,8 @@ dxl_err_t dxl_table_write_prepared(dxl_dev_t *d, uint8_t ch, const dxl_prep_t *p
         if (v < (int32_t)nv->min_position || v > (int32_t)nv->max_position)
             return DXL_ERR_DATA_LIMIT;
         c->tb_left_ms = (nv->drive_mode & 0x04) ? c->profile_vel : 0;
+        if (c->torque && c->start == DXL_START_WAIT)
+            c->start = DXL_START_MOVE;
         break;
     }
     case DXL_ADDR_BUS_WATCHDOG:

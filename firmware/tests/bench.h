@@ -29,7 +29,8 @@ typedef struct {
     uint32_t last_in;      /* time the last byte sent to the device ended */
 } bench_t;
 
-void bench_init(bench_t *b, uint8_t nch);
+void bench_init(bench_t *b, uint8_t nch);      /* channels past their power-up first move */
+void bench_init_cold(bench_t *b, uint8_t nch); /* as at power-up: no pulses until a goal with torque */
 /* Advance the clock by us, moving TX bytes and running the device. */
 void bench_run(bench_t *b, uint32_t us);
 /* Send bytes to the device at the baud rate (each byte arrives when its stop bit ends). */

@@ -518,10 +518,11 @@ void test_dev_indirect_address(void)
     CHECK_EQ(data[0], 0);
     CHECK_EQ(data[1] | (data[2] << 8), 3000);
     CHECK_EQ(data[1] | (data[2] << 8), dxl_table_get(&B.dev, 0, 132, NULL));
-    /* A goal out of range through the indirect bytes: refused, nothing changes. */
+    /* A goal beyond Max Position Limit through the indirect bytes: Data Limit (as an XL430),
+     * nothing changes. */
     prm[2] = 0xFF; prm[3] = 0x1F;
     ask(1, DXL_INST_WRITE, prm, 7);
-    CHECK_EQ(one_status(data, &n), DXL_ERR_DATA_RANGE);
+    CHECK_EQ(one_status(data, &n), DXL_ERR_DATA_LIMIT);
     CHECK_EQ(dxl_table_get(&B.dev, 0, 116, NULL), 3000);
     /* Indirect Address rules: only 64..146 or its own data byte; EEPROM (ID) is refused. */
     ask(1, DXL_INST_WRITE, (const uint8_t *)"\xA8\x00\x07\x00", 4);

@@ -58,6 +58,7 @@ int main(int argc, char **argv)
     TEST(test_servo_slew_and_moving);
     TEST(test_servo_homing_offset);
     TEST(test_servo_clamp_property);
+    TEST(test_servo_power_up);
     TEST(test_watchdog);
     TEST(test_voltage_and_temperature);
     TEST(test_dev_ping_and_broadcast);

@@ -26,6 +26,14 @@ static dxl_err_t wr(uint8_t ch, uint16_t addr, int32_t v, uint16_t size)
     return dxl_table_write(&dev, ch, addr, b, size);
 }
 
+/* Torque on, as after the board's first move (the power-up has its own test). */
+static dxl_err_t on(uint8_t ch)
+{
+    dxl_err_t e = wr(ch, 64, 1, 1);
+    dev.ch[ch].start = DXL_START_DONE;
+    return e;
+}
+
 static int32_t get(uint8_t ch, uint8_t addr)
 {
     return dxl_table_get(&dev, ch, addr, NULL);
@@ -44,7 +52,7 @@ void test_servo_pulse_map(void)
 {
     fresh(2);
     CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 0); /* torque off: no pulse */
-    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(0), DXL_ERR_NONE);
     CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 1500 * 8); /* tick 2048 -> 1500 us */
     CHECK_EQ(wr(0, 116, 1024, 4), DXL_ERR_NONE);
     frames(1); /* no profile: the pulse steps at once */
@@ -62,7 +70,7 @@ void test_servo_pulse_map(void)
     /* Calibration: 1000 us at tick 0, 2000 us at tick 4095 -> tick 2048 = 1500.12 us. */
     CHECK_EQ(wr(1, 14, 1000, 2), DXL_ERR_NONE);
     CHECK_EQ(wr(1, 16, 2000, 2), DXL_ERR_NONE);
-    CHECK_EQ(wr(1, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(1), DXL_ERR_NONE);
     CHECK_EQ(dxl_dev_pulse_q3(&dev, 1), 12001); /* 1000*8 + 8000*2048/4095 = 12001.0 */
     CHECK_EQ(wr(1, 116, 4095, 4), DXL_ERR_NONE);
     frames(1);
@@ -70,7 +78,7 @@ void test_servo_pulse_map(void)
     /* Reverse mode (Drive Mode bit 0) mirrors the map. */
     CHECK_EQ(wr(1, 64, 0, 1), DXL_ERR_NONE);
     CHECK_EQ(wr(1, 10, 1, 1), DXL_ERR_NONE);
-    CHECK_EQ(wr(1, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(1), DXL_ERR_NONE);
     CHECK_EQ(wr(1, 116, 4095, 4), DXL_ERR_NONE);
     frames(1);
     CHECK_EQ(dxl_dev_pulse_q3(&dev, 1), 1000 * 8);
@@ -86,7 +94,7 @@ void test_servo_profile_velocity(void)
     fresh(1);
     /* Profile Velocity 100 x 0.229 rev/min = 1526.5 ticks/s = 30.53 ticks per frame. */
     CHECK_EQ(wr(0, 112, 100, 4), DXL_ERR_NONE);
-    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(0), DXL_ERR_NONE);
     CHECK_EQ(wr(0, 116, 2048 + 610, 4), DXL_ERR_NONE);
     frames(1);
     CHECK_EQ(get(0, 140), 2048 + 31); /* Position Trajectory after one frame */
@@ -113,7 +121,7 @@ void test_servo_profile_trapezoid(void)
      * 16 frames and 250 ticks each way, then a cruise at Profile Velocity 100 (8004 Q8/frame). */
     CHECK_EQ(wr(0, 108, 20, 4), DXL_ERR_NONE);
     CHECK_EQ(wr(0, 112, 100, 4), DXL_ERR_NONE);
-    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(0), DXL_ERR_NONE);
     CHECK_EQ(wr(0, 116, 3500, 4), DXL_ERR_NONE);
     for (k = 0; k < 400 && get(0, 140) != 3500; k++) {
         frames(1);
@@ -140,7 +148,7 @@ void test_servo_time_based(void)
     fresh(1);
     CHECK_EQ(wr(0, 10, 4, 1), DXL_ERR_NONE);    /* time-based profile */
     CHECK_EQ(wr(0, 112, 200, 4), DXL_ERR_NONE); /* each move takes 200 ms = 10 frames */
-    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(0), DXL_ERR_NONE);
     CHECK_EQ(wr(0, 116, 2048 + 1000, 4), DXL_ERR_NONE);
     for (k = 0; k < 9; k++)
         frames(1);
@@ -163,7 +171,7 @@ void test_servo_slew_and_moving(void)
     CHECK_EQ(wr(0, 16, 2500, 2), DXL_ERR_NONE);
     /* Velocity Limit 100 x 0.229 rev/min: the horn moves 30.5 ticks per frame at most. */
     CHECK_EQ(wr(0, 44, 100, 4), DXL_ERR_NONE);
-    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(0), DXL_ERR_NONE);
     CHECK_EQ(wr(0, 116, 2048 + 305, 4), DXL_ERR_NONE);
     frames(1);
     CHECK_EQ(get(0, 140), 2048 + 305); /* the pulse steps (no profile) */
@@ -183,7 +191,7 @@ void test_servo_slew_and_moving(void)
     CHECK_EQ(get(0, 132), 2048 + 305);
     CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 0);
     /* Torque on again: the profile restarts from the estimate and runs to the stored goal. */
-    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(0), DXL_ERR_NONE);
     CHECK_EQ(get(0, 140), 2048 + 305);
     frames(1);
     CHECK_EQ(get(0, 140), 1000);
@@ -194,7 +202,7 @@ void test_servo_homing_offset(void)
     fresh(1);
     CHECK_EQ(wr(0, 20, 100, 4), DXL_ERR_NONE);
     CHECK_EQ(get(0, 132), 2048 + 100); /* Present = actual + offset */
-    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(0), DXL_ERR_NONE);
     CHECK_EQ(wr(0, 116, 2148, 4), DXL_ERR_NONE);
     frames(1);
     CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 1500 * 8); /* goal 2148 = actual 2048 */
@@ -209,8 +217,8 @@ void test_watchdog(void)
 {
     uint8_t b[4] = {0, 8, 0, 0};
     fresh(2);
-    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
-    CHECK_EQ(wr(1, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(0), DXL_ERR_NONE);
+    CHECK_EQ(on(1), DXL_ERR_NONE);
     CHECK_EQ(wr(0, 98, 5, 1), DXL_ERR_NONE); /* 100 ms */
     CHECK_EQ(wr(0, 112, 50, 4), DXL_ERR_NONE);
     /* The host keeps talking: nothing happens. */
@@ -252,10 +260,10 @@ void test_watchdog(void)
 void test_voltage_and_temperature(void)
 {
     fresh(3);
-    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(0), DXL_ERR_NONE);
     CHECK_EQ(wr(1, 64, 0, 1), DXL_ERR_NONE);
     CHECK_EQ(wr(2, 63, 0, 1), DXL_ERR_NONE); /* channel 2 does not shut down on voltage */
-    CHECK_EQ(wr(2, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(2), DXL_ERR_NONE);
     dxl_dev_set_input_voltage(&dev, 49);
     CHECK_EQ(get(0, 144), 49);
     CHECK_EQ(get(0, 70), 0);
@@ -273,11 +281,11 @@ void test_voltage_and_temperature(void)
     CHECK_EQ(get(2, 64), 1); /* reported but kept on */
     dxl_dev_set_input_voltage(&dev, 50);
     CHECK_EQ(get(0, 70), 1); /* latched */
-    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(0), DXL_ERR_NONE);
     CHECK_EQ(get(0, 64), 0); /* only REBOOT re-enables torque */
     dxl_chan_reboot(&dev, 0);
     CHECK_EQ(get(0, 70), 0);
-    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(on(0), DXL_ERR_NONE);
     CHECK_EQ(get(0, 64), 1);
     /* Temperature above the limit: overheating bit, no shutdown by default. */
     dxl_dev_set_temperature(&dev, 81);
@@ -322,7 +330,7 @@ void test_servo_clamp_property(void)
         CHECK_EQ(wr(0, 44, rnd(50, 1023), 4), DXL_ERR_NONE);
         CHECK_EQ(wr(0, 108, rnd(0, 3) ? rnd(1, 300) : 0, 4), DXL_ERR_NONE);
         CHECK_EQ(wr(0, 112, rnd(0, 3) ? rnd(20, 600) : 0, 4), DXL_ERR_NONE);
-        CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+        CHECK_EQ(on(0), DXL_ERR_NONE);
         {
             /* the pulses the limits allow, computed here from the map (us at tick t, Homing
              * Offset taken off), with the hard clamp; half a tick of slack for the rounding */
@@ -374,4 +382,61 @@ void test_servo_clamp_property(void)
             CHECK_EQ(get(0, 140), get(0, 132));
         }
     }
+}
+
+/* Power-up: the horn's position is unknown. No pulse until a goal comes with torque on; the first
+ * move starts from the guess and is slow whatever the profile; where the pulses stop is kept in
+ * the image and is the next power-up's guess. */
+void test_servo_power_up(void)
+{
+    dxl_nv_t saved;
+    int k, vmax = 0;
+    fresh(2);
+    CHECK_EQ(wr(0, 116, 3000, 4), DXL_ERR_NONE); /* a goal before torque: not the start */
+    CHECK_EQ(wr(0, 64, 1, 1), DXL_ERR_NONE);
+    frames(5);
+    CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 0); /* torque on, and still no pulse */
+    CHECK_EQ(get(0, 132), 2048);
+    CHECK_EQ(get(0, 122), 0);
+    CHECK_EQ(wr(0, 116, 3000, 4), DXL_ERR_NONE); /* the first goal with torque on */
+    CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 1500 * 8); /* the first pulse: at the guess */
+    for (k = 0; k < 400; k++) {
+        int32_t v;
+        frames(1);
+        v = get(0, 128);
+        vmax = v > vmax ? v : vmax;
+        CHECK(dxl_dev_pulse_q3(&dev, 0) != 0);
+        if (!get(0, 122))
+            break;
+    }
+    CHECK_EQ(get(0, 132), 3000);
+    CHECK(vmax >= (int)DXL_START_VELOCITY - 1 && vmax <= (int)DXL_START_VELOCITY + 1); /* slow: 5 rev/min */
+    CHECK(k > 100); /* 952 ticks at 6.9 ticks per frame */
+    CHECK_EQ(dev.ch[0].start, DXL_START_DONE);
+    /* the next move is the profile's own (unlimited here: the servo's top speed) */
+    CHECK_EQ(wr(0, 116, 2000, 4), DXL_ERR_NONE);
+    frames(1);
+    CHECK(get(0, 128) < -10 * (int32_t)DXL_START_VELOCITY);
+    frames(50);
+    /* Torque off keeps where the pulses stopped, for the next power-up. */
+    dev.flags = 0;
+    CHECK_EQ(wr(0, 64, 0, 1), DXL_ERR_NONE);
+    CHECK(dev.flags & DXL_DEV_NV_DIRTY);
+    CHECK_EQ(dev.nv.ch[0].rest, 125);
+    CHECK_EQ(dev.nv.ch[1].rest, 0); /* never pulsed: nothing learnt */
+    saved = dev.nv;
+    dxl_dev_init(&dev, 2, &saved, now);
+    CHECK_EQ(get(0, 132), 2000);
+    CHECK_EQ(get(1, 132), 2048);
+    /* A Bus Watchdog trip during the first move ends the slow start (the horn is where the
+     * pulses left it), and is remembered too. */
+    CHECK_EQ(wr(1, 98, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(wr(1, 64, 1, 1), DXL_ERR_NONE);
+    CHECK_EQ(wr(1, 116, 3000, 4), DXL_ERR_NONE);
+    frames(1);
+    now += 100000; /* the host goes silent */
+    dxl_dev_frame(&dev, now);
+    CHECK_EQ(get(1, 98), 0xFF);
+    CHECK_EQ(dev.ch[1].start, DXL_START_DONE);
+    CHECK_EQ(dev.nv.ch[1].rest, 128); /* 2048 + one slow frame, in 16-tick steps */
 }

@@ -6,14 +6,20 @@ Dynamixel bus on a pseudo-terminal, for trying all of this without hardware).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import re
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from robodance.errors import OutputError, UsageError
+from robodance.errors import OutputError, RobodanceError, UsageError
 from robodance.limits import baud_arg
+
+if TYPE_CHECKING:
+    from robodance.backends.dynamixel.backend import DynamixelBackend
+    from robodance.robot.config import RobotConfig
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +74,11 @@ def register(
     p.add_argument("--baud", type=int, help="baud rate (default: the robot config's)")
     p.add_argument("--from-current-pose", action="store_true",
                    help="non-interactive: the robot stands in its home pose now")  # fmt: skip
+    p.add_argument("--jog", action="store_true",
+                   help="servos that report no position (RD-PWM12 board): move each with the arrow keys to "
+                        "its zero, a known angle and its two safe ends; stored on the board and in the config")  # fmt: skip
+    p.add_argument("--angle", type=float, default=45.0,
+                   help="with --jog: the known angle (degrees, positive direction) to move to (default 45)")  # fmt: skip
     p.add_argument("--joint", action="append", metavar="NAME", help="calibrate only this joint (repeatable)")
     p.add_argument(
         "-o", "--output", type=Path,
@@ -248,6 +259,30 @@ def _check_calibration_target(out: Path, config: Path | None, *, overwrite: bool
         )
 
 
+def _read_key() -> str:
+    """One key press from the terminal, raw (arrow keys as their escape sequences); tests
+    replace it."""
+    import sys
+    import termios
+    import tty
+
+    if not sys.stdin.isatty():
+        raise UsageError("calibrate --jog needs a terminal for the arrow keys (stdin is not one)")
+    fd = sys.stdin.fileno()
+    old = termios.tcgetattr(fd)
+    try:
+        tty.setcbreak(fd)
+        ch = sys.stdin.read(1)
+        if ch == "\x1b":
+            import select
+
+            if select.select([sys.stdin], [], [], 0.05)[0]:
+                ch += sys.stdin.read(2)
+        return ch
+    finally:
+        termios.tcsetattr(fd, termios.TCSADRAIN, old)
+
+
 def run_calibrate(args: argparse.Namespace) -> int:
     from robodance.backends.dynamixel.backend import DynamixelBackend
     from robodance.backends.dynamixel.calibration import apply_calibration, from_current_pose, interactive
@@ -271,9 +306,21 @@ def run_calibrate(args: argparse.Namespace) -> int:
         robot.index(name)  # an unknown joint name: ConfigError listing the joints
     if args.from_current_pose and args.joint:
         raise UsageError("--from-current-pose calibrates every joint; leave out --joint")
-    if not args.from_current_pose and _stdin_closed():
+    if args.from_current_pose and args.jog:
+        raise UsageError("--jog and --from-current-pose are two ways to calibrate: give one")
+    if not args.from_current_pose and not args.jog and _stdin_closed():
         raise UsageError(_NO_STDIN)
     backend = DynamixelBackend(robot, args.port, baud=args.baud)
+    blind = [j.name for j, m in zip(robot.joints, backend.models, strict=True) if not m.position_feedback]
+    if blind and not args.jog:
+        raise UsageError(
+            f"joints {', '.join(blind)} are {backend.models[robot.index(blind[0])].name} servos that report no "
+            "position (the board's Present Position is its own guess), so "
+            + ("--from-current-pose" if args.from_current_pose else "calibrating by moving them by hand")
+            + " would write offsets from that guess: use `robodance calibrate --jog` (arrow keys)"
+        )
+    if args.jog:
+        return _run_jog(args, robot, backend, out)
     backend.open_checked()
     try:
         was_on = backend.torque_off()
@@ -296,6 +343,39 @@ def run_calibrate(args: argparse.Namespace) -> int:
     for c in cal:
         print(f"{c.name:>20}: zero_offset {c.zero_offset:5d}  direction {c.direction:+d}")
     print(f"calibrated {len(cal)} joint(s) of {robot.name} into {path}")
+    return 0
+
+
+def _run_jog(args: argparse.Namespace, robot: RobotConfig, backend: DynamixelBackend, out: Path) -> int:
+    from robodance.backends.dynamixel.calibration import JointCalibration, apply_calibration
+    from robodance.backends.dynamixel.jog import jog_calibrate
+
+    backend.open_checked()
+    try:
+        was_on = backend.torque_off()
+        if was_on:
+            log.warning("turned torque off on servos %s: support the robot", ", ".join(map(str, was_on)))
+        jog = jog_calibrate(
+            backend.bus,
+            robot,
+            backend.models,
+            lambda: _read_key(),
+            print,
+            joints=args.joint,
+            angle_deg=args.angle,
+        )
+    finally:
+        with contextlib.suppress(RobodanceError):
+            backend.torque_off()
+        backend.bus.close()
+    cal = [JointCalibration(c.name, 2048, 1, lower=c.lower, upper=c.upper) for c in jog]
+    path = apply_calibration(robot, cal, out)
+    for c in jog:
+        print(
+            f"{c.name:>20}: {c.pulse_at_0}/{c.pulse_at_4095} us at tick 0/4095, limits {c.min_ticks}..{c.max_ticks} "
+            f"({c.lower:+.3f}..{c.upper:+.3f} rad)"
+        )
+    print(f"calibrated {len(jog)} joint(s) of {robot.name}: the board's EEPROM and {path}")
     return 0
 
 

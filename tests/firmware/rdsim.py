@@ -60,15 +60,25 @@ class Rdsim:
         elf: Firmware to boot (default: the RD-PWM12 ELF).
         workdir: Folder for the pty link and the EEPROM image (default: a fresh one in /tmp).
         eeprom: EEPROM image file: loaded at start if it exists, saved at quit.
+        reset_on_open_ms: Play a board that resets when its port opens (DTR): every open
+            power-cycles it and its bootloader holds the line this long (0: off).
     """
 
-    def __init__(self, elf: Path = ELF, workdir: Path | None = None, eeprom: Path | None = None) -> None:
+    def __init__(
+        self,
+        elf: Path = ELF,
+        workdir: Path | None = None,
+        eeprom: Path | None = None,
+        reset_on_open_ms: int = 0,
+    ) -> None:
         tag = uuid.uuid4().hex[:10]
         self.workdir = workdir or Path("/tmp")
         self.port = str(self.workdir / f"rdsim-{os.getpid()}-{tag}")
         args = [str(RDSIM), str(elf), "--link", self.port]
         if eeprom is not None:
             args += ["--eeprom", str(eeprom)]
+        if reset_on_open_ms:
+            args += ["--reset-on-open", str(reset_on_open_ms)]  # an Uno's DTR reset, its bootloader
         self.proc = subprocess.Popen(
             args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, bufsize=0
         )

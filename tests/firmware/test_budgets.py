@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import subprocess
 from collections.abc import Callable
+from typing import Any
 
 import pytest
 
@@ -48,20 +49,20 @@ def test_flash_and_static_ram_budget(firmware_built: None) -> None:
     assert "clear_magic" in syms
 
 
-def _workload(port: object, ph: object) -> None:
+def _workload(port: Any, ph: Any) -> None:
     ids = list(range(1, CHANNELS + 1))
     s = sdk
-    assert ph.broadcastPing(port)[1] == s.COMM_SUCCESS  # type: ignore[attr-defined]
+    assert ph.broadcastPing(port)[1] == s.COMM_SUCCESS
     for dxl_id in ids:
         # the whole table in one status (longer than the TX ring: sent in parts), and an error
-        data, res, _ = ph.readTxRx(port, dxl_id, 0, 240)  # type: ignore[attr-defined]
+        data, res, _ = ph.readTxRx(port, dxl_id, 0, 240)
         assert res == s.COMM_SUCCESS and len(data) == 240
-        _, res, err = ph.read4ByteTxRx(port, dxl_id, 238)  # type: ignore[attr-defined]
+        _, res, err = ph.read4ByteTxRx(port, dxl_id, 238)
         assert res == s.COMM_SUCCESS and err == 7
     for k in range(10):  # indirect: 168.. names 116..119 and 132..135
         addr = (116 + k) if k < 4 else 132 + k - 4
-        assert ph.write2ByteTxRx(port, 1, 168 + 2 * k, addr)[0] == s.COMM_SUCCESS  # type: ignore[attr-defined]
-    assert ph.readTxRx(port, 1, 224, 10)[1] == s.COMM_SUCCESS  # type: ignore[attr-defined]
+        assert ph.write2ByteTxRx(port, 1, 168 + 2 * k, addr)[0] == s.COMM_SUCCESS
+    assert ph.readTxRx(port, 1, 224, 10)[1] == s.COMM_SUCCESS
     sr = s.GroupSyncRead(port, ph, 64, 83)
     fsr = s.GroupSyncRead(port, ph, 126, 21)
     br = s.GroupBulkRead(port, ph)
@@ -82,11 +83,11 @@ def _workload(port: object, ph: object) -> None:
         assert fbr.fastBulkRead() == s.COMM_SUCCESS
         assert sw.txPacket() == s.COMM_SUCCESS
         assert bw.txPacket() == s.COMM_SUCCESS
-    assert ph.regWriteTxRx(port, 2, 116, 4, [0, 8, 0, 0])[0] == s.COMM_SUCCESS  # type: ignore[attr-defined]
-    assert ph.action(port, 2) == s.COMM_SUCCESS  # type: ignore[attr-defined]
-    assert ph.clearMultiTurn(port, 3)[0] == s.COMM_SUCCESS  # type: ignore[attr-defined]
-    assert ph.reboot(port, 4)[0] == s.COMM_SUCCESS  # type: ignore[attr-defined]
-    assert ph.factoryReset(port, 5, 0x02)[0] == s.COMM_SUCCESS  # type: ignore[attr-defined]
+    assert ph.regWriteTxRx(port, 2, 116, 4, [0, 8, 0, 0])[0] == s.COMM_SUCCESS
+    assert ph.action(port, 2) == s.COMM_SUCCESS
+    assert ph.clearMultiTurn(port, 3)[0] == s.COMM_SUCCESS
+    assert ph.reboot(port, 4)[0] == s.COMM_SUCCESS
+    assert ph.factoryReset(port, 5, 0x02)[0] == s.COMM_SUCCESS
 
 
 def test_stack_peak_leaves_spare(make_sim: Callable[..., Rdsim]) -> None:

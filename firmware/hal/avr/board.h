@@ -5,7 +5,9 @@
  *   AVR port        PD2 PD3 PD4 PD5 PD6 PD7 PB0 PB1 PB2 PB3 PC0 PC1
  *
  *   D0/D1 (PD0/PD1)  UART RX/TX (the bus, or the Arduino's own USB serial)
- *   D12 (PB4)        half-duplex direction: high while the board transmits (74HC126 enable)
+ *   D12 (PB4)        half-duplex direction: high while the board transmits (the TX buffer's
+ *                    active-high enable, e.g. a 74LS241's; the RX buffer needs it active-low:
+ *                    the 241's other half, or a 74HC125 gate)
  *   D13 (PB5)        LED: on while any channel's LED (65) is 1, blinking while a hardware error
  *                    is latched
  * Channels 0-5 are driven from Timer1 compare A, 6-11 from compare B, 10 ms apart, so at most two

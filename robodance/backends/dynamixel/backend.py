@@ -126,6 +126,10 @@ class DynamixelBackend:
                     f"keep {reg.value} at different addresses; robodance drives one layout per bus"
                 )
         self.bus = DxlBus(port, baud or robot.bus.baud, retries=retries)
+        #: False when some servo reports no position (hobby servos on the RD-PWM12 board): then
+        #: Present Position is the board's guess and the start pose is unknown (play does not ramp
+        #: from it; the board makes its own slow first move).
+        self.start_pose_known = all(m.position_feedback for m in self.models)
         self.slow_every = max(1, round(robot.control_rate / status_rate))
         self._want_fast = fast_sync_read
         self._fast = False

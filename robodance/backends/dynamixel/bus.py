@@ -55,6 +55,11 @@ SDK_BAUDS: Final[tuple[int, ...]] = (
 #: timeout between reads.
 _READ_POLL: Final[float] = 0.002
 _PKT_ID, _PKT_ERROR, _PKT_PARAM0 = 4, 8, 8
+#: How long after the port opens a device may take to answer its first packet, s. Opening an
+#: Arduino's USB serial port resets the board (DTR): its bootloader has the line for 0.5-1 s and
+#: the packets sent meanwhile are lost. The first PING after open is repeated until this much time
+#: has passed, so no command after a reset goes unanswered.
+FIRST_ANSWER_S: Final = 2.0
 #: How long a group read waits beyond its wire time, s: the SDK's 2 × LATENCY_TIMER + 2 ms.
 _SYNC_READ_TIMEOUT: Final[float] = 0.034
 #: Status packets remembered for the corruption rate of :meth:`DxlBus.corruption`.
@@ -128,6 +133,8 @@ class DxlBus:
         #: Outcome of the latest status packets of group reads (True: CRC good), for
         #: :meth:`corruption` (noise on the bus looks like silence to a retry count).
         self.replies: collections.deque[bool] = collections.deque(maxlen=_REPLY_WINDOW)
+        self._opened_at = 0.0
+        self._answered = True  # nothing heard yet since open (see FIRST_ANSWER_S)
 
     # --- port ---------------------------------------------------------------------------------
 
@@ -157,6 +164,8 @@ class DxlBus:
         if not ok:
             raise BusError(f"{self.port_name}: the adapter rejected baud {self.baud}")
         self._port = port
+        self._opened_at = time.monotonic()
+        self._answered = False
         log.debug("opened %s", self.where())
         return self
 
@@ -224,21 +233,41 @@ class DxlBus:
     # --- single servo -------------------------------------------------------------------------
 
     def ping(self, dxl_id: int, *, retries: int | None = None) -> tuple[int, int] | None:
-        """(Model Number, firmware version) of servo ``dxl_id``, or None if it does not answer."""
-        for _ in range(retries or self.retries):
+        """(Model Number, firmware version) of servo ``dxl_id``, or None if it does not answer.
+        Until something has answered since the port opened, a PING is repeated for up to
+        :data:`FIRST_ANSWER_S` (a board that resets when its port opens answers after its boot)."""
+        tries = 0
+        while True:
             with self._io(f"pinging servo {dxl_id}"):
                 tx = [0] * 10
                 tx[_PKT_ID], tx[5], tx[6], tx[7] = dxl_id, 3, 0, Inst.PING
                 rx, result, error = self._ph.txRxPacket(self._port, tx)
             if result == sdk.COMM_SUCCESS and rx is not None and len(rx) >= 14:
                 self._note_alert(dxl_id, error)
+                self._answered = True
                 return rx[9] | (rx[10] << 8), rx[11]
-        return None
+            tries += 1
+            if tries >= (retries or self.retries) and not self._booting():
+                return None
+
+    def _booting(self) -> bool:
+        """Nothing has answered yet and the port opened less than FIRST_ANSWER_S ago."""
+        if self._answered:
+            return False
+        if time.monotonic() - self._opened_at < FIRST_ANSWER_S:
+            time.sleep(0.02)
+            return True
+        self._answered = True  # waited once: a silent bus is silent, not booting
+        return False
 
     def broadcast_ping(self) -> dict[int, tuple[int, int]]:
         """Every servo that answers a broadcast PING: {id: (model, firmware)} (about 0.8 s)."""
-        with self._io("pinging all servos"):
-            found, result = self._ph.broadcastPing(self._port)
+        while True:
+            with self._io("pinging all servos"):
+                found, result = self._ph.broadcastPing(self._port)
+            if found or not self._booting():
+                break
+        self._answered = self._answered or bool(found)
         if result not in (sdk.COMM_SUCCESS, sdk.COMM_RX_TIMEOUT, sdk.COMM_RX_CORRUPT):
             log.debug("broadcast ping: %s", self._comm(result))
         return {int(k): (int(v[0]), int(v[1])) for k, v in found.items()}

@@ -39,6 +39,8 @@ class JointCalibration:
     name: str
     zero_offset: int
     direction: int
+    lower: float | None = None  # rad: new joint limits (jog calibration), None keeps the config's
+    upper: float | None = None
 
 
 def from_current_pose(
@@ -101,6 +103,10 @@ def apply_calibration(robot: RobotConfig, cal: Sequence[JointCalibration], out: 
         t = tables[c.name]
         t["zero_offset"] = c.zero_offset
         t["direction"] = c.direction
+        if c.lower is not None:  # 4 decimals, rounded inwards
+            t["min"] = math.ceil(c.lower * 1e4) / 1e4
+        if c.upper is not None:
+            t["max"] = math.floor(c.upper * 1e4) / 1e4
     if dst.resolve().parent != src.resolve().parent:
         section = doc.get("robot", {})
         for key in ("mjcf", "scene"):

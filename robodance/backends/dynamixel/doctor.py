@@ -195,6 +195,16 @@ def run_doctor(
             else:
                 worst: Verdict = "fail" if any(v == "fail" for v, _ in issues) else "warn"
                 rep.add(label, worst, base + "; " + "; ".join(t for _, t in issues))
+        blind = [j for j in robot.joints if not load_model(j.servo_model).position_feedback]
+        if blind:
+            rep.add(
+                "start pose", "warn",
+                f"servos {_servos([j.servo_id for j in blind])} ({load_model(blind[0].servo_model).name}) report no "
+                "position: after power-up the board does not know where they are; it keeps their pulses off until "
+                "the first goal comes with torque on, then moves them slowly (about 0.5 rad/s) from where they last "
+                "stopped; a joint moved by hand while off jumps back at the servo's own speed, so clear the robot's "
+                "way before `play`",
+            )  # fmt: skip
         if missing:
             # Who is on the bus at this baud instead: another robot's IDs, a servo left at ID 1.
             others = sorted(set(bus.broadcast_ping()) - {j.servo_id for j in robot.joints})

@@ -33,6 +33,8 @@ class Reg(enum.StrEnum):
     RETURN_DELAY_TIME = "return_delay_time"
     DRIVE_MODE = "drive_mode"
     OPERATING_MODE = "operating_mode"
+    PULSE_AT_TICK_0 = "pulse_at_tick_0"  # RD-PWM12 only: the pulse map of a hobby-servo channel
+    PULSE_AT_TICK_4095 = "pulse_at_tick_4095"
     SECONDARY_ID = "secondary_id"
     PROTOCOL_TYPE = "protocol_type"
     HOMING_OFFSET = "homing_offset"
@@ -94,6 +96,7 @@ _ITEM_KEYS: Final = {
 _MODEL_KEYS: Final = {
     "name", "number", "resolution", "fast_sync_read_min_firmware", "emulated_firmware",
     "recommended_voltage", "no_load_speed_rpm", "stall_torque", "stall_current", "eeprom_end", "emanual",
+    "position_feedback",
 }  # fmt: skip
 
 
@@ -166,6 +169,8 @@ class ModelSpec:
         eeprom_end: Addresses below this are EEPROM.
         emanual: The e-Manual page the table was transcribed from.
         items: Registers in address order.
+        position_feedback: Present Position is measured (False: the board's estimate of a hobby
+            servo; after power-up its start pose is unknown).
     """
 
     name: str
@@ -181,6 +186,7 @@ class ModelSpec:
     emanual: str
     items: tuple[ItemSpec, ...]
     _by_reg: dict[Reg, ItemSpec] = field(default_factory=dict, repr=False, compare=False)
+    position_feedback: bool = True
 
     def __post_init__(self) -> None:
         self._by_reg.update({it.reg: it for it in self.items})
@@ -271,6 +277,7 @@ def _parse(data: dict[str, Any], src: str) -> ModelSpec:
         eeprom_end=eeprom_end,
         emanual=str(m["emanual"]),
         items=tuple(items),
+        position_feedback=bool(m.get("position_feedback", True)),
     )
 
 
