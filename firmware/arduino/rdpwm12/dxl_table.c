@@ -37,9 +37,6 @@ typedef struct {
     int16_t max;
 } field_t;
 
-#define NV(m) L_NV, offsetof(dxl_chan_nv_t, m)
-#define RAM(m) L_RAM, offsetof(dxl_chan_t, m)
-#define BRD(m) L_BOARD, offsetof(dxl_board_nv_t, m)
 #define DER L_DERIVED, T_U8, 0
 
 /* Indirect Address k: 2 bytes on the bus, held in 8 bits; it may name 64..146 (the RAM area; the
