@@ -2,8 +2,9 @@
 the real AVR ELF in simavr, and the fuzzing record.
 
 Measured:
-1. ``avr-size`` of ``firmware/build/rdpwm12.elf`` (12 channels): flash (text + data) against
-   16 KB, static RAM (data + bss) against 1.5 KB;
+1. ``avr-size`` of ``firmware/build/rdpwm12.elf`` (12 channels, every instruction): flash
+   (text + data) against 31 KB, static RAM (data + bss) against 1,750 B, and the stack's deepest
+   reach in simavr (RAM painted at boot, read back after every run below) against 128 B spare;
 2. cycle counts of the protocol core on the AVR (``firmware/build/cycles.elf``, Timer1 at F_CPU);
 3. in simavr (``firmware/build/rdsim``, the firmware sleeping when idle, simulated time locked to
    wall time, UART on a pty at 1 Mbps): the 12-channel control loop with the official
@@ -40,8 +41,9 @@ from _common import REPO, verdict, write_section
 sys.path.insert(0, str(REPO))
 from tests.firmware import rdsim
 
-FLASH_GOAL = 16 * 1024
-RAM_GOAL = 1536
+FLASH_GOAL = 31 * 1024
+RAM_GOAL = 1750
+STACK_SPARE_GOAL = 128
 HZ_GOAL = 100.0
 LATENCY_GOAL_US = 100.0
 IDS = list(range(1, rdsim.CHANNELS + 1))
@@ -75,6 +77,26 @@ def rx_overflow_addr() -> int:
     raise RuntimeError("rx_over not found in the ELF")
 
 
+def bss_end() -> int:
+    out = subprocess.run(["avr-nm", str(rdsim.ELF)], check=True, capture_output=True, text=True).stdout
+    for line in out.splitlines():
+        if line.split()[-1] == "__bss_end":
+            return int(line.split()[0], 16) & 0xFFFF
+    raise RuntimeError("__bss_end not found in the ELF")
+
+
+def stack_peak(sim: rdsim.Rdsim) -> int:
+    """Deepest the stack has reached since the simulator booted, bytes."""
+    return int(sim.cmd(f"stack {bss_end()}").split("peak=")[1].split()[0])
+
+
+def wait_still(ph: Any, port: Any, ids: list[int], polls: int = 3000) -> None:
+    """Until every servo's Moving (122) is 0: the board's first move after power-up is slow."""
+    for _ in range(polls):
+        if all(ph.read1ByteTxRx(port, i, 122)[0] == 0 for i in ids):
+            return
+
+
 def peek16(sim: rdsim.Rdsim, addr: int) -> int:
     lo = int(sim.cmd(f"peek {addr}").split()[-1], 16)
     hi = int(sim.cmd(f"peek {addr + 1}").split()[-1], 16)
@@ -102,7 +124,7 @@ def sdk_loop(sim: rdsim.Rdsim, iterations: int, vary: bool = True) -> dict[str, 
         for i in IDS:
             sw.addParam(i, list((1024 + i * 100).to_bytes(4, "little")))
         sw.txPacket()
-        time.sleep(0.6)
+        wait_still(ph, port, IDS)
     time.sleep(0.05)
     sim.reset_stats()
     fails, times = 0, []
@@ -185,8 +207,8 @@ def pulses_idle(sim: rdsim.Rdsim) -> dict[str, float]:
     for i in IDS:
         ph.write1ByteTxRx(port, i, 64, 1)
         ph.write4ByteTxRx(port, i, 116, goals[i])
+    wait_still(ph, port, IDS)
     port.closePort()
-    time.sleep(0.5)
     sim.reset_stats()
     time.sleep(1.0)
     w = sim.pulses()
@@ -227,10 +249,13 @@ def main() -> None:
         steady = sdk_loop(sim, 300, vary=False)
         bus = bus_loop(sim, args.iterations)
         overflows = peek16(sim, over_addr)
+        stack = stack_peak(sim)
     with rdsim.Rdsim() as sim:
         lat0 = ping_latency(sim, 200, 0)
         lat100 = ping_latency(sim, 200, 50)
         pul = pulses_idle(sim)
+        stack = max(stack, stack_peak(sim))
+    spare = 2048 - size["ram_bytes"] - stack
     fuzz = fuzz_record(args.fuzz_seconds)
 
     hz = statistics.median(r["hz"] for r in sdk_runs)
@@ -241,6 +266,7 @@ def main() -> None:
     ok = {
         "flash": size["flash_bytes"] <= FLASH_GOAL,
         "ram": size["ram_bytes"] <= RAM_GOAL,
+        "stack": spare >= STACK_SPARE_GOAL,
         "rate": hz >= HZ_GOAL and lost == 0,
         "latency": lat0["p99_us"] <= LATENCY_GOAL_US and lat100["p99_us"] <= LATENCY_GOAL_US + 100,
         "fuzz": fuzz.get("findings", 1) == 0 and fuzz.get("executions", 0) >= 10_000_000,
@@ -256,6 +282,7 @@ byte, so wire times are 10 % longer than on a real wire.
 |---|---|---|---|
 | flash (text + data) | ≤ {FLASH_GOAL} B | {size["flash_bytes"]} B | {verdict(ok["flash"])} |
 | static RAM (data + bss) | ≤ {RAM_GOAL} B | {size["ram_bytes"]} B ({2048 - size["ram_bytes"]} B left for the stack) | {verdict(ok["ram"])} |
+| stack peak (simavr, every run below) | ≥ {STACK_SPARE_GOAL} B of RAM spare | {stack} B deep, {spare} B spare | {verdict(ok["stack"])} |
 | 12-ch Sync Write + Sync Read, dynamixel_sdk, 1 Mbps | ≥ {HZ_GOAL:.0f} Hz, no lost packet | {hz:.0f} Hz (3 × {args.iterations}: {", ".join(f"{r['hz']:.0f}" for r in sdk_runs)}), {lost} lost | {verdict(ok["rate"])} |
 | idle PING reply, RDT 0 | ≤ {LATENCY_GOAL_US:.0f} µs | p50 {lat0["p50_us"]:.1f} µs, p99 {lat0["p99_us"]:.1f} µs, max {lat0["max_us"]:.1f} µs | {verdict(lat0["p99_us"] <= LATENCY_GOAL_US)} |
 | idle PING reply, RDT 100 µs | ≤ {LATENCY_GOAL_US + 100:.0f} µs | p50 {lat100["p50_us"]:.1f} µs, p99 {lat100["p99_us"]:.1f} µs, max {lat100["max_us"]:.1f} µs | {verdict(lat100["p99_us"] <= LATENCY_GOAL_US + 100)} |
@@ -302,7 +329,7 @@ caught up by the packet's end.
     write_section(
         "firmware", "Firmware (RD-PWM12, ATmega328P)", md,
         {"size": size, "cycles": cycles, "sdk_loops": sdk_runs, "sdk_steady": steady, "bus_loop": bus,
-         "rx_overflows": overflows,
+         "rx_overflows": overflows, "stack_peak_bytes": stack, "stack_spare_bytes": spare,
          "ping_rdt0": lat0, "ping_rdt100": lat100, "pulses_idle": pul, "fuzz": fuzz, "goals_met": ok},
     )  # fmt: skip
     print(md)

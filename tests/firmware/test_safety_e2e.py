@@ -42,12 +42,14 @@ class Sdk:
         assert res == sdk.COMM_SUCCESS, self.ph.getTxRxResult(res)
         return int(v) - (1 << (8 * size)) if v >= 1 << (8 * size - 1) else int(v)
 
-    def wait_still(self, dxl_id: int, polls: int = 400) -> None:
-        """Until Moving (122) is 0 (a bounded number of reads, not a time)."""
-        for _ in range(polls):
+    def wait_still(self, dxl_id: int, within_s: float = 30.0) -> None:
+        """Until Moving (122) is 0 (a deadline for a stuck test, not a speed check)."""
+        time.sleep(0.05)  # Moving follows a new goal at the next 20 ms frame
+        end = time.monotonic() + within_s
+        while time.monotonic() < end:
             if self.r(dxl_id, 122, 1) == 0:
                 return
-        raise AssertionError(f"servo {dxl_id} still moving")
+        raise AssertionError(f"servo {dxl_id} still moving after {within_s} s")
 
     def close(self) -> None:
         self.port.closePort()
@@ -72,7 +74,7 @@ def test_power_up_sends_no_pulse_until_a_goal_comes_with_torque(
         speeds.append(abs(s.r(1, 128, 4)))  # Present Velocity, 0.229 rev/min
     assert 0 < max(speeds) <= START_VELOCITY + 1  # (rounding of the unit)
     assert s.r(1, 122, 1) == 1  # still on its way
-    s.wait_still(1, polls=2000)
+    s.wait_still(1)
     assert s.r(1, 132, 4) == 3000
     # After the first move the profile is the host's again: a fast move.
     assert s.w(1, 116, 2000, 4) == 0

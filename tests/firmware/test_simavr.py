@@ -127,7 +127,10 @@ def test_sync_write_drives_the_pins_and_sync_read_follows(sim: Rdsim) -> None:
     goals = {i: 1100 + 160 * i for i in IDS}  # 1260 .. 3020 ticks
     _sync_write(s, 64, 1, dict.fromkeys(IDS, 1))
     _sync_write(s, 116, 4, goals)
-    time.sleep(0.6)  # the slew model: 100 rpm, under 0.2 s for these moves
+    # the first move after power-up is slow (5 rev/min: up to 3 s for these), then Moving ends
+    end = time.monotonic() + 30
+    while any(s.r1(i, 122) for i in IDS) and time.monotonic() < end:
+        pass
     sim.reset_stats()
     time.sleep(0.2)
     widths = sim.pulses()
@@ -164,7 +167,7 @@ def test_sync_write_drives_the_pins_and_sync_read_follows(sim: Rdsim) -> None:
     assert s.w1(3, 8, 3) == ERR_ACCESS
     assert s.w2(3, 14, 1000) == 0 and s.w2(3, 16, 2000) == 0
     assert s.r2s(3, 14) == 1000 and s.r2s(3, 16) == 2000
-    assert s.w1(3, 64, 1) == 0
+    assert s.w1(3, 64, 1) == 0  # (after its first move the channel restarts at once)
     time.sleep(0.1)
     assert sim.pulses()[2] == pytest.approx(pulse_us(goals[3], 1000, 2000), abs=1.0)
     s.close()
