@@ -83,7 +83,7 @@ def test_power_up_sends_no_pulse_until_a_goal_comes_with_torque(
     s.wait_still(1)
     # Where the pulses stop is kept: the next power-up starts from there, not from the centre.
     assert s.w(1, 64, 0, 1) == 0
-    time.sleep(0.3)  # the EEPROM save (simavr writes at once; the firmware a byte per pass)
+    time.sleep(1.0)  # the EEPROM save, in the background (a byte per pass of the main loop)
     s.close()
     sim.reset()
     s = Sdk(sim)

@@ -351,10 +351,17 @@ def test_robodance_play_on_the_board(sim: Rdsim, cli: Callable[..., tuple[int, s
     assert code == 0, err
     assert "(completed)" in out
     with np.load("t.npz") as z:
-        commanded, measured = z["commanded"], z["measured"]
+        commanded, measured, phase = z["commanded"], z["measured"], z["phase"]
     assert commanded.shape == measured.shape and len(commanded) >= 40
-    # Present Position is the slew-model estimate: it follows the commands closely.
-    assert np.abs(commanded - measured).max() < 0.2
+    dance = phase == 1
+    # Present Position is the slew-model estimate: in the dance it follows the commands closely.
+    assert dance.sum() >= 40 and np.abs(commanded[dance] - measured[dance]).max() < 0.2
+    # Before it, the board's own slow first move (the start pose was unknown): the first pose is
+    # sent as is and the estimate closes in on it (its speed: test_safety_e2e.py).
+    ramp = np.flatnonzero(phase == 0)
+    assert len(ramp) >= 1 and np.all(commanded[ramp] == commanded[ramp[0]])
+    gap = np.abs(measured[ramp] - commanded[ramp[0]]).max(axis=1)
+    assert np.all(np.diff(gap) <= 1e-9) and gap[-1] < 0.02
     # stop_policy "relax": the pulses stop when the dance ends.
     time.sleep(0.1)
     assert sim.pulses()[:6] == [0.0] * 6
