@@ -6,7 +6,7 @@ file and prints them; ``-o beats.json`` writes them for ``robodance generate --b
 whether the grid is right. Carnatic music often fools beat trackers by half or double: give the
 tempo with ``--bpm`` (or tap it with ``robodance music tap``) and the grid snaps to the onsets.
 
-``tap`` prints the tempo of Enter presses on stdin (or of times in seconds, one per line).
+``tap`` prints the tempo of Space or Enter presses on the terminal (or of times in seconds, one per line).
 ``click`` writes a click track or drum loop with a known grid, for trying things out.
 """
 
@@ -27,6 +27,9 @@ if TYPE_CHECKING:
     from robodance.music.dance import SongDanceOptions
 
 log = logging.getLogger(__name__)
+
+#: The prompt of ``robodance music tap`` (docs/music.md says the same).
+TAP_PROMPT = "press Space or Enter on every beat; q (or Ctrl-D) to finish"
 
 _BEATS_EPILOG = """examples:
   robodance music beats song.mp3
@@ -92,8 +95,8 @@ def register(
     t = msub.add_parser(
         "tap",
         parents=[common],
-        help="tap tempo: press Enter on every beat",
-        description="Press Enter on every beat, then q (or Ctrl-D) to finish; prints the tempo. "
+        help="tap tempo: press Space or Enter on every beat",
+        description="Press Space or Enter on every beat, then q (or Ctrl-D) to finish; prints the tempo. "
         "Lines holding a number are taken as tap times in seconds (for scripts).",
     )
     t.add_argument(
@@ -175,33 +178,37 @@ def run_beats(args: argparse.Namespace) -> int:
 
 
 def run_tap(args: argparse.Namespace) -> int:
-    from robodance.music.tap import tempo_from_taps
+    from robodance.music.tap import read_key_taps, tempo_from_taps
 
     if not args.reset_after > 0:
         raise UsageError(f"--reset-after must be > 0, got {args.reset_after}")
-    interactive = sys.stdin.isatty()
-    if interactive:
-        print("press Enter on every beat; q then Enter (or Ctrl-D) to finish", file=sys.stderr)
-    times: list[float] = []
-    t0 = time.monotonic()
-    for line in sys.stdin:
-        text = line.strip()
-        if text.lower() in ("q", "quit", "exit"):
-            break
-        if text:
-            try:
-                times.append(float(text))
-            except ValueError:
-                raise UsageError(
-                    f"tap input: {text!r} is neither a time in seconds nor an empty line"
-                ) from None
-        else:
-            times.append(time.monotonic() - t0)
-        if interactive and len(times) >= 3:
+
+    def running(times: list[float]) -> None:
+        if len(times) >= 3:
             with contextlib.suppress(UsageError):  # e.g. the taps so far only bounced
                 print(
                     f"  {tempo_from_taps(times, reset_after=args.reset_after).bpm:.1f} BPM", file=sys.stderr
                 )
+
+    times: list[float] = []
+    if sys.stdin.isatty():
+        print(TAP_PROMPT, file=sys.stderr, flush=True)
+        times = read_key_taps(sys.stdin.fileno(), on_tap=running)
+    else:  # a script: one tap time in seconds per line (an empty line taps now)
+        t0 = time.monotonic()
+        for line in sys.stdin:
+            text = line.strip()
+            if text.lower() in ("q", "quit", "exit"):
+                break
+            if text:
+                try:
+                    times.append(float(text))
+                except ValueError:
+                    raise UsageError(
+                        f"tap input: {text!r} is neither a time in seconds nor an empty line"
+                    ) from None
+            else:
+                times.append(time.monotonic() - t0)
     result = tempo_from_taps(times, reset_after=args.reset_after)
     print(
         f"{result.bpm:.1f} BPM ({result.taps} taps over {result.beats} beats, jitter {result.jitter * 1000:.0f} ms)"

@@ -4,7 +4,15 @@ Decoding goes through PyAV (the FFmpeg it bundles decodes PCM WAV, MP3, Vorbis a
 others), with FFmpeg's resampler doing the down-mix to mono and the rate conversion in one pass
 (its down-mix adds the channels at -3 dB each, so a sound on one channel only comes out at 0.71x).
 Every way a file can be wrong is a one-line :class:`~robodance.errors.FormatError` naming the file:
-not audio, empty, no audio stream, an unsupported codec, corrupt data, silence, too long.
+not audio, empty, no audio stream, an unsupported codec, corrupt data, a WAV cut short (its header
+promises more audio than the file holds: FFmpeg would decode the part that is there without a
+word), digital silence, too long. A quiet song (peak below -40 dBFS) is not an error: it is
+decoded as it is, with a warning, and the beat tracker works on it normalised.
+
+MP3 encoder delay: an MP3 encoder puts 576 samples of silence before the music and the decoder
+adds 529 more; an MP3 with a LAME/Xing header says how many, and FFmpeg drops them. An MP3 without
+that header (some encoders, streams cut from a radio recording) would play 1105 samples (25 ms at
+44.1 kHz) late: :func:`load_audio` drops the delay then, so the beats found are the song's.
 
 "Shorter than one bar" needs a tempo, so :mod:`robodance.music.beats` checks it.
 """
@@ -27,6 +35,7 @@ from robodance.io import PathLike, atomic_output, check_input_file
 __all__ = [
     "DEFAULT_RATE",
     "MAX_SECONDS",
+    "QUIET_DBFS",
     "SILENCE_DBFS",
     "Audio",
     "file_sha256",
@@ -39,9 +48,14 @@ F32 = npt.NDArray[np.float32]
 
 #: Analysis rate, Hz. librosa's default; beats need nothing above 11 kHz.
 DEFAULT_RATE: Final[int] = 22050
-#: A track whose peak is below this (dBFS) is treated as silent: there is nothing to find beats in
-#: (-60 dBFS is 1/1000 of full scale, below the noise floor of any real recording's music).
-SILENCE_DBFS: Final[float] = -60.0
+#: A track whose peak is below this (dBFS) is silent: nothing in it is above half the least
+#: significant bit of 16-bit audio (-96 dBFS), so there is nothing to find beats in.
+SILENCE_DBFS: Final[float] = -96.0
+#: A track whose peak is below this (dBFS) is quiet: decoded as it is, with a warning (a recording
+#: level set far too low, a fade-in cut out); the beat tracker normalises it.
+QUIET_DBFS: Final[float] = -40.0
+#: Samples an MP3 encoder (576) and decoder (529) put before the music: LAME's documented delay.
+MP3_DELAY: Final[int] = 576 + 529
 #: Longest track accepted, s: 20 minutes (longer than any piece a robot dances to in one go; the
 #: beat alignment's table grows with the square of the length).
 MAX_SECONDS: Final[float] = 1200.0
@@ -78,6 +92,17 @@ class Audio:
     def name(self) -> str:
         return self.path.name if self.path is not None else "<synthetic>"
 
+    @property
+    def peak_dbfs(self) -> float:
+        """Peak level, dBFS (-inf for digital silence)."""
+        peak = float(np.max(np.abs(self.samples))) if self.samples.size else 0.0
+        return 20 * math.log10(peak) if peak > 0 else -math.inf
+
+    @property
+    def quiet(self) -> bool:
+        """True when the peak is below :data:`QUIET_DBFS`."""
+        return self.peak_dbfs < QUIET_DBFS
+
     def describe(self) -> dict[str, Any]:
         """JSON-ready description (name, duration, codec, rates, sha256 of the file)."""
         d: dict[str, Any] = {
@@ -113,6 +138,7 @@ def load_audio(path: PathLike, *, rate: int = DEFAULT_RATE) -> Audio:
     p = check_input_file(path, what="audio file")
     if p.stat().st_size == 0:
         raise FormatError(f"{p}: empty file (0 bytes); expected {_FORMATS} audio")
+    _check_wav_length(p)
     try:
         container = av.open(str(p), mode="r")
     except (av.error.FFmpegError, UnicodeDecodeError) as e:
@@ -130,6 +156,7 @@ def load_audio(path: PathLike, *, rate: int = DEFAULT_RATE) -> Audio:
                 f"use {_FORMATS} (PCM WAV, MP3, Vorbis or Opus)"
             )
         codec = ctx.name
+        skip = _mp3_delay(p, container) if codec.startswith("mp3") else 0
         source_rate = int(ctx.sample_rate or 0)
         source_channels = int(ctx.channels or 0)
         resampler = av.AudioResampler(format="flt", layout="mono", rate=rate)
@@ -153,6 +180,10 @@ def load_audio(path: PathLike, *, rate: int = DEFAULT_RATE) -> Audio:
         except av.error.FFmpegError as e:
             raise FormatError(f"{p}: corrupt {codec} audio ({_ffmpeg_reason(e)})") from e
     samples = np.concatenate(chunks) if chunks else np.zeros(0, np.float32)
+    if skip:
+        drop = round(skip * rate / max(1, source_rate))
+        log.debug("%s: no encoder-delay header; dropping %d samples of MP3 delay", p, skip)
+        samples = samples[drop:]
     if samples.size == 0:
         raise FormatError(f"{p}: the audio stream holds no samples")
     if not np.all(np.isfinite(samples)):
@@ -161,9 +192,68 @@ def load_audio(path: PathLike, *, rate: int = DEFAULT_RATE) -> Audio:
     if peak < 10 ** (SILENCE_DBFS / 20):
         level = "digital silence" if peak == 0 else f"peak {20 * math.log10(peak):.0f} dBFS"
         raise FormatError(f"{p}: silent ({level}); there are no beats to dance to")
+    if peak < 10 ** (QUIET_DBFS / 20):
+        log.warning("%s: quiet (peak %.0f dBFS); its beats are found as if it were louder", p.name,
+                    20 * math.log10(peak))  # fmt: skip
     log.debug("%s: %s, %d Hz x %d ch -> %.2f s mono at %d Hz", p, codec, source_rate, source_channels,
               samples.size / rate, rate)  # fmt: skip
     return Audio(samples, rate, p, codec, source_rate, source_channels)
+
+
+def _check_wav_length(p: Path) -> None:
+    """FormatError when a RIFF/WAVE file's ``data`` chunk claims more bytes than the file holds.
+
+    A size of 0 or 0xFFFFFFFF (a stream written before its length was known) is not a claim.
+    """
+    with p.open("rb") as f:
+        head = f.read(12)
+        if len(head) < 12 or head[:4] != b"RIFF" or head[8:12] != b"WAVE":
+            return
+        size = p.stat().st_size
+        pos = 12
+        byte_rate = 0
+        while pos + 8 <= size:
+            f.seek(pos)
+            chunk = f.read(8)
+            cid, n = chunk[:4], int.from_bytes(chunk[4:8], "little")
+            if cid == b"fmt ":
+                fmt = f.read(min(n, 16))
+                if len(fmt) >= 12:
+                    byte_rate = int.from_bytes(fmt[8:12], "little")
+            if cid == b"data":
+                have = size - pos - 8
+                if n in (0, 0xFFFFFFFF) or n <= have:
+                    return
+                if byte_rate > 0:
+                    promised = f"{n / byte_rate:.2f} s of audio, the file holds {have / byte_rate:.2f} s"
+                else:
+                    promised = f"{n} bytes of audio, the file holds {have}"
+                raise FormatError(f"{p}: truncated WAV: its header promises {promised} "
+                                  "(an unfinished download or copy?)")  # fmt: skip
+            pos += 8 + n + (n & 1)
+
+
+def _mp3_delay(p: Path, container: Any) -> int:
+    """Samples of encoder + decoder delay to drop from an MP3 that does not say how many.
+
+    FFmpeg reads the LAME/Xing (``Info``/``Xing`` tag) or VBRI header and drops the delay itself;
+    then this returns 0. Without such a header it returns :data:`MP3_DELAY`.
+    """
+    with p.open("rb") as f:
+        head = f.read(1 << 16)
+    if head[:3] == b"ID3" and len(head) >= 10:  # skip an ID3v2 tag: syncsafe size
+        tag = 10 + (
+            (head[6] & 0x7F) << 21 | (head[7] & 0x7F) << 14 | (head[8] & 0x7F) << 7 | (head[9] & 0x7F)
+        )
+        with p.open("rb") as f:
+            f.seek(tag)
+            head = f.read(4096)
+    else:
+        head = head[:4096]
+    # The first frame carries the tag within its first few hundred bytes.
+    if any(t in head[:2048] for t in (b"Xing", b"Info", b"VBRI")):
+        return 0
+    return MP3_DELAY
 
 
 def _ffmpeg_reason(e: BaseException) -> str:

@@ -249,6 +249,9 @@ def track_beats(
         _check_one_bar(audio, BPM_MAX, th)
     librosa = import_librosa()
     y, sr = audio.samples, audio.rate
+    peak = float(np.max(np.abs(y))) if y.size else 0.0
+    if 0 < peak < 0.5:  # a quiet song: log-mel onsets have an absolute floor (-100 dB), so lift it
+        y = np.asarray(y * (0.9 / peak), dtype=np.float32)
     multi = librosa.onset.onset_strength_multi(
         y=y, sr=sr, hop_length=HOP, channels=[0, LOW_BANDS, 128], aggregate=np.mean
     )

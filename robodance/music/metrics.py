@@ -35,15 +35,24 @@ from robodance.pose.sequence import PoseSequence
 
 __all__ = [
     "BAS_SIGMA",
+    "BEAT_WINDOW",
     "SPEED_SIGMA",
     "beat_alignment_score",
+    "beat_f_measure",
     "dance_bas",
     "joint_speed",
+    "match_beats",
     "motion_beats",
+    "sam_accuracy",
     "smoothed_speed",
 ]
 
 F64 = npt.NDArray[np.float64]
+
+#: Tolerance of a detected beat, s: mir_eval's default F-measure window.
+BEAT_WINDOW: Final[float] = 0.070
+#: Beats before this time (s) are not scored, as mir_eval's ``trim_beats`` does.
+BEAT_SKIP: Final[float] = 5.0
 
 #: σ of the BAS kernel, s: 3 frames at 60 fps (Bailando).
 BAS_SIGMA: Final[float] = 3.0 / 60.0
@@ -140,3 +149,67 @@ def dance_bas(poses: PoseSequence, music_beats: Sequence[float] | F64, *, sigma:
     """BAS of a pose sequence against music beats, counting beats within the dance's span."""
     mb = motion_beats(poses.xy, poses.fps, poses.confidence)
     return beat_alignment_score(mb, music_beats, sigma=sigma, span=(0.0, poses.duration))
+
+
+# -- beat tracking accuracy (mir_eval's definitions, written here: mir_eval is not a dependency) --
+
+
+def match_beats(reference: Sequence[float] | F64, estimated: Sequence[float] | F64, *,
+                window: float = BEAT_WINDOW) -> list[tuple[int, int]]:  # fmt: skip
+    """A maximum one-to-one matching of estimated to reference beats within ``window`` s:
+    ``[(i_ref, j_est), ...]``.
+
+    Both sequences are increasing and their beats closer together than two windows is rare, so
+    the greedy matching by distance is maximal (mir_eval uses a bipartite matching; on beat
+    sequences with gaps over 2 x 70 ms the two agree).
+    """
+    r = np.asarray(reference, dtype=np.float64)
+    e = np.asarray(estimated, dtype=np.float64)
+    if r.size == 0 or e.size == 0:
+        return []
+    d = np.abs(r[:, None] - e[None, :])
+    ii, jj = np.nonzero(d <= window)
+    order = np.argsort(d[ii, jj], kind="stable")
+    used_r: set[int] = set()
+    used_e: set[int] = set()
+    pairs = []
+    for k in order:
+        i, j = int(ii[k]), int(jj[k])
+        if i not in used_r and j not in used_e:
+            used_r.add(i)
+            used_e.add(j)
+            pairs.append((i, j))
+    return sorted(pairs)
+
+
+def beat_f_measure(reference: Sequence[float] | F64, estimated: Sequence[float] | F64, *,
+                   window: float = BEAT_WINDOW, skip: float = BEAT_SKIP) -> float:  # fmt: skip
+    """mir_eval's beat F-measure: beats before ``skip`` s are left out of both; a detected beat
+    within ``window`` s of a true one (each used once) is a hit; F = 2PR / (P + R). 0 when either
+    side is empty (mir_eval's convention), except both empty: 1."""
+    r = np.asarray(reference, dtype=np.float64)
+    e = np.asarray(estimated, dtype=np.float64)
+    r, e = r[r >= skip], e[e >= skip]
+    if r.size == 0 and e.size == 0:
+        return 1.0
+    if r.size == 0 or e.size == 0:
+        return 0.0
+    hits = len(match_beats(r, e, window=window))
+    p, rec = hits / e.size, hits / r.size
+    return 0.0 if hits == 0 else 2 * p * rec / (p + rec)
+
+
+def sam_accuracy(reference: Sequence[float] | F64, estimated_beats: Sequence[float] | F64,
+                 estimated_sams: Sequence[float] | F64, *, window: float = BEAT_WINDOW,
+                 skip: float = BEAT_SKIP) -> float:  # fmt: skip
+    """Share of the true sams (after ``skip`` s) that the tracker has as a sam: a detected sam
+    within ``window`` s. (A sam on the right beat but in a grid shifted by an anga is a miss.)"""
+    r = np.asarray(reference, dtype=np.float64)
+    r = r[r >= skip]
+    s = np.asarray(estimated_sams, dtype=np.float64)
+    if r.size == 0:
+        return float("nan")
+    if s.size == 0:
+        return 0.0
+    d = np.abs(r[:, None] - s[None, :]).min(axis=1)
+    return float(np.mean(d <= window))

@@ -1,8 +1,14 @@
-"""Tap tempo: the BPM of a sequence of taps (Enter presses), robust to a missed or doubled tap.
+"""Tap tempo: the BPM of a sequence of taps (Space or Enter presses), robust to a missed or doubled tap.
 
 Beat trackers are often fooled by half or double tempo on Carnatic music; a person tapping
-along to the thala knows better. :func:`tempo_from_taps` is the maths; ``robodance music tap``
-(``robodance/cli/music.py``) feeds it the times of Enter presses.
+along to the thala knows better. :func:`tempo_from_taps` is the maths; :func:`read_key_taps`
+reads a terminal key by key (Space or Enter is a tap, ``q`` or Ctrl-D ends), which
+``robodance music tap`` (``robodance/cli/music.py``) uses.
+
+Keys pressed before the prompt (while Python starts, say) sit in the terminal's input queue and
+would all be read at once, a bunch of taps a few µs apart: :func:`read_key_taps` discards that
+queue when it starts, and a read that returns several tap keys at once (type-ahead, or the reader
+fell behind) counts as one tap, since their real times are lost.
 
 The estimate is the least-squares slope of tap time against beat number, which uses every tap
 (the mean interval would use only the first and the last). Beat numbers come from the median
@@ -12,15 +18,27 @@ second tap within 40 % of a beat) is dropped. A pause longer than ``reset_after`
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import logging
+import os
+import select
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Final
 
 import numpy as np
 
 from robodance.errors import UsageError
 from robodance.limits import BPM
 
-__all__ = ["BPM_MAX", "BPM_MIN", "TapTempo", "check_bpm", "tempo_from_taps"]
+log = logging.getLogger(__name__)
+
+__all__ = ["BPM_MAX", "BPM_MIN", "TAP_KEYS", "TapTempo", "check_bpm", "read_key_taps", "tempo_from_taps"]
+
+#: Keys that tap: Space and Enter (a terminal in cbreak mode sends Enter as ``\n`` or ``\r``).
+TAP_KEYS: Final[frozenset[str]] = frozenset(" \n\r")
+#: Keys that end the tapping: ``q`` and Ctrl-D (EOT).
+_END_KEYS: Final[frozenset[str]] = frozenset("qQ\x04")
 
 #: Tempo range robodance accepts anywhere (``--bpm``, taps, detection): :data:`robodance.limits.BPM`.
 BPM_MIN, BPM_MAX = BPM.lo, BPM.hi
@@ -93,3 +111,52 @@ def tempo_from_taps(times: Sequence[float], *, reset_after: float = 3.0) -> TapT
     return TapTempo(
         bpm=bpm, taps=int(k.size), beats=int(index[-1]), jitter=float(np.sqrt(np.mean(residual**2)))
     )
+
+
+def read_key_taps(
+    fd: int,
+    *,
+    clock: Callable[[], float] = time.monotonic,
+    on_tap: Callable[[list[float]], None] | None = None,
+    timeout: float | None = None,
+    on_ready: Callable[[], None] | None = None,
+) -> list[float]:
+    """Tap times (``clock()`` s) of Space/Enter presses on the terminal ``fd``, until ``q``,
+    Ctrl-D, end of input or ``timeout`` s without a key.
+
+    The terminal is put in cbreak mode (keys arrive one by one, unechoed, without Enter) and
+    restored on the way out. Input queued before the call is discarded; a read holding several
+    tap keys is one tap (module doc). ``on_tap(times)`` is called after each tap (to print the
+    running tempo), ``on_ready()`` once the queue is discarded and keys count. Other keys are
+    ignored.
+    """
+    import termios
+    import tty
+
+    saved = termios.tcgetattr(fd)
+    try:
+        tty.setcbreak(fd, termios.TCSANOW)
+        termios.tcflush(fd, termios.TCIFLUSH)  # taps sent before the prompt would come as a bunch
+        if on_ready is not None:
+            on_ready()
+        times: list[float] = []
+        while True:
+            ready, _, _ = select.select([fd], [], [], timeout)
+            if not ready:
+                break
+            chunk = os.read(fd, 1024).decode("utf-8", errors="replace")
+            now = clock()
+            if not chunk:
+                break
+            taps = sum(ch in TAP_KEYS for ch in chunk.split("q")[0].split("\x04")[0])
+            if taps:
+                if taps > 1:
+                    log.debug("%d tap keys in one read: counted once", taps)
+                times.append(now)
+                if on_tap is not None:
+                    on_tap(times)
+            if any(ch in _END_KEYS for ch in chunk):
+                break
+        return times
+    finally:
+        termios.tcsetattr(fd, termios.TCSADRAIN, saved)

@@ -106,10 +106,74 @@ def test_silent(tmp_path: Path) -> None:
         load_audio(p)
 
 
-def test_nearly_silent(tmp_path: Path) -> None:
-    p = save_audio(tmp_path / "hiss.wav", np.full(RATE, 3e-4, np.float32), RATE)
-    with pytest.raises(FormatError, match=r"silent \(peak -70 dBFS\)"):
+def test_below_the_16_bit_floor_is_silent(tmp_path: Path) -> None:
+    samples = np.zeros(RATE, np.float32)
+    samples[::100] = 1.2e-5  # -98 dBFS: under half a 16-bit step, nothing a song can hold
+    p = save_audio(tmp_path / "hiss.flac", samples, RATE, codec="flac")
+    with pytest.raises(FormatError, match=r"silent \(digital silence\)|silent \(peak -9\d dBFS\)"):
         load_audio(p)
+
+
+def test_a_quiet_song_is_quiet_not_silent(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """A song peaking at -65 dBFS decodes with a warning, and its beats are found."""
+    from robodance.music.beats import track_beats
+
+    s = click_track(100, 12.0, offset=0.3, rate=RATE)
+    quiet = (s.samples / np.abs(s.samples).max() * 10 ** (-65 / 20)).astype(np.float32)
+    p = save_audio(tmp_path / "quiet.wav", quiet, RATE)
+    with caplog.at_level("WARNING", logger="robodance.music.audio"):
+        audio = load_audio(p)
+    assert audio.quiet and audio.peak_dbfs == pytest.approx(-65, abs=0.5)
+    assert "quiet (peak -65 dBFS)" in caplog.text
+    grid = track_beats(audio)
+    assert grid.tempo == pytest.approx(100, abs=1)
+    assert np.abs(grid.beats[:, None] - s.beats[None, :]).min(axis=1).max() < 0.01
+
+
+def test_a_truncated_wav_is_reported(tmp_path: Path) -> None:
+    data = (np.sin(np.arange(RATE) * 0.1) * 8000).astype("<i2").tobytes()
+    p = tmp_path / "cut.wav"
+    p.write_bytes(_wav_header(1, 3 * len(data)) + data)  # the header promises 3 s, 1 s is there
+    with pytest.raises(FormatError, match=r"cut\.wav: truncated WAV: its header promises 3\.00 s of audio, "
+                       r"the file holds 1\.00 s"):  # fmt: skip
+        load_audio(p)
+
+
+def test_a_streamed_wav_without_a_length_is_not_truncated(tmp_path: Path) -> None:
+    data = (np.sin(np.arange(RATE) * 0.1) * 8000).astype("<i2").tobytes()
+    p = tmp_path / "stream.wav"
+    p.write_bytes(_wav_header(1, 0) + data)  # size 0: written before the length was known
+    header = bytearray(p.read_bytes())
+    header[40:44] = b"\xff\xff\xff\xff"
+    p.write_bytes(bytes(header))
+    assert load_audio(p).duration == pytest.approx(1.0, abs=0.01)
+
+
+def _mp3(path: Path, samples: np.ndarray, rate: int, *, xing: bool) -> None:
+    with av.open(str(path), "w", format="mp3", options={} if xing else {"write_xing": "0"}) as out:
+        st = out.add_stream("libmp3lame", rate=rate)
+        st.layout = "mono"
+        rs = av.AudioResampler(format=st.codec_context.format.name, layout="mono", rate=rate)
+        fr = av.AudioFrame.from_ndarray(samples[None], format="flt", layout="mono")
+        fr.sample_rate = rate
+        for f in [*rs.resample(fr), *rs.resample(None)]:
+            for pk in st.encode(f):
+                out.mux(pk)
+        for pk in st.encode(None):
+            out.mux(pk)
+
+
+@pytest.mark.parametrize("xing", [True, False])
+def test_mp3_encoder_delay_is_removed(tmp_path: Path, xing: bool) -> None:
+    """With or without the LAME/Xing header that states it, the 1105-sample (25 ms) MP3 delay is
+    gone: the clicks come out where they went in."""
+    s = click_track(120, 4.0, offset=0.25, rate=44100)
+    p = tmp_path / "c.mp3"
+    _mp3(p, s.samples, 44100, xing=xing)
+    head = p.read_bytes()[:2048]
+    assert (b"Xing" in head or b"Info" in head) == xing
+    audio = load_audio(p, rate=44100)
+    np.testing.assert_allclose(onsets(audio.samples, 44100), s.beats, atol=0.001)
 
 
 def test_unsupported_codec(tmp_path: Path) -> None:

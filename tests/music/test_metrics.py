@@ -73,3 +73,31 @@ def test_dance_bas_of_a_dance_on_its_own_strokes_and_off_them() -> None:
     poses, strokes = stroke_dance(20.0, period=0.5, jitter=0.0, seed=1)
     assert dance_bas(poses, strokes[1:]) > 0.95
     assert dance_bas(poses, strokes[1:] + 0.25) < 0.05  # half a stroke late: nothing lands
+
+
+def test_beat_f_measure_as_mir_eval_defines_it() -> None:
+    from robodance.music.metrics import beat_f_measure
+
+    ref = np.arange(0.0, 30.0, 0.5)
+    assert beat_f_measure(ref, ref) == 1.0
+    assert beat_f_measure(ref, ref + 0.069) == 1.0  # inside ±70 ms
+    assert beat_f_measure(ref, ref + 0.071) == 0.0
+    assert beat_f_measure(ref, ref + 0.25) == 0.0  # the off-beats
+    assert beat_f_measure(ref, ref[::2]) == pytest.approx(2 * 1.0 * 0.5 / 1.5)  # half tempo
+    # beats before 5 s do not count, on either side
+    assert beat_f_measure(ref, np.concatenate([ref[:10] + 0.25, ref[10:]])) == 1.0
+    assert beat_f_measure([], []) == 1.0 and beat_f_measure(ref, []) == 0.0
+    # each true beat is matched once: two detections near one beat are one hit and one false alarm
+    two = np.sort(np.concatenate([ref, ref[ref >= 5] + 0.03]))
+    hits = np.sum(ref >= 5)
+    assert beat_f_measure(ref, two) == pytest.approx(2 * (hits / (2 * hits)) * 1.0 / (0.5 + 1.0))
+
+
+def test_sam_accuracy() -> None:
+    from robodance.music.metrics import sam_accuracy
+
+    beats = np.arange(0.0, 40.0, 0.5)
+    sams = beats[::8]
+    assert sam_accuracy(sams, beats, sams) == 1.0
+    assert sam_accuracy(sams, beats, beats[2::8]) == 0.0  # shifted by an anga
+    assert sam_accuracy(sams, beats, sams[::2]) == pytest.approx(0.5, abs=0.1)

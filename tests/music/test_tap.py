@@ -112,3 +112,50 @@ def test_cli_tap_garbage(cli, monkeypatch: pytest.MonkeyPatch) -> None:  # type:
     code, _, err = cli("music", "tap")
     assert code == 2
     assert_one_line_error(err, "'banana'")
+
+
+def _pty_taps(before: bytes, keys: list[bytes]) -> list[float]:
+    """Run :func:`read_key_taps` on a pty: ``before`` is typed before it starts; the first of
+    ``keys`` is typed when it is ready, each next one when the previous one has been read (from
+    its clock, which counts the reads: the tap times are read numbers, no wall clock)."""
+    import os
+
+    from robodance.music.tap import read_key_taps
+
+    master, slave = os.openpty()
+    os.write(master, before)
+    reads = 0
+
+    def clock() -> float:
+        nonlocal reads
+        reads += 1
+        if reads < len(keys):
+            os.write(master, keys[reads])
+        return float(reads)
+
+    try:
+        return read_key_taps(slave, clock=clock, timeout=5.0, on_ready=lambda: os.write(master, keys[0]))
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def test_space_and_enter_both_tap() -> None:
+    taps = _pty_taps(b"", [b" ", b"\r", b" ", b"\n", b"x", b" ", b"q"])
+    assert taps == [1.0, 2.0, 3.0, 4.0, 6.0]  # the x was read (5) but is no tap
+
+
+def test_taps_typed_before_the_prompt_are_not_bunched() -> None:
+    # x (no tap) first: had the early presses stayed queued, read 1 would hold them and tap.
+    taps = _pty_taps(b"    \n\n", [b"x", b" ", b" ", b" ", b"\x04"])
+    assert taps == [2.0, 3.0, 4.0]  # the six early presses were discarded, not read as a bunch
+
+
+def test_the_prompt_and_the_docs_agree() -> None:
+    from pathlib import Path
+
+    from robodance.cli.music import TAP_PROMPT
+
+    assert "Space or Enter" in TAP_PROMPT
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "music.md").read_text()
+    assert "press Space or Enter on every beat" in docs
