@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from robodance.backends.dynamixel.units import JointUnits, rad_to_ticks, ticks_to_rad
+from robodance.backends.dynamixel.units import JointUnits, rad_to_ticks, ticks_to_rad, zero_offset_for
 from robodance.robot.config import load_robot
 
 ROBOT = load_robot("robodancer")
@@ -54,3 +54,25 @@ def test_limits_round_inwards(lo: float, span: float, zero: int, direction: int)
     angles = u.to_rad(np.array([tmin[0], tmax[0]]))
     assert angles.min() >= lo - 1e-9 and angles.max() <= hi + 1e-9
     assert tmin[0] <= tmax[0]
+
+
+@given(
+    st.lists(st.integers(0, 9), min_size=1, max_size=10, unique=True),
+    st.lists(st.floats(-2.5, 2.5), min_size=10, max_size=10),
+)
+def test_a_joint_subset_converts_as_the_whole_robot_does(joints: list[int], q: list[float]) -> None:
+    u = JointUnits.for_robot(ROBOT)
+    whole = np.array(q)
+    np.testing.assert_array_equal(u.to_ticks(whole[joints], joints), u.to_ticks(whole)[joints])
+    np.testing.assert_array_equal(u.ticks(whole[joints], joints), u.ticks(whole)[joints])
+    ticks = u.to_ticks(whole)[joints]
+    np.testing.assert_array_equal(u.to_rad(ticks, joints), u.to_rad(u.to_ticks(whole))[joints])
+    # Round trip through whole ticks: within half a tick of where it started.
+    assert np.all(np.abs(u.to_rad(ticks, joints) - whole[joints]) <= u.rad_per_tick[joints] / 2 + 1e-12)
+
+
+@given(st.integers(0, 4095), st.floats(-1.5, 1.5), st.sampled_from([1, -1]))
+def test_calibrated_zero_offset_reads_the_pose_back(ticks: int, home: float, direction: int) -> None:
+    zero = zero_offset_for(ticks, home, direction, 4096)
+    assert isinstance(zero, int)
+    assert abs(ticks_to_rad(ticks, zero, direction, 4096) - home) <= math.pi / 4096 + 1e-12

@@ -15,13 +15,13 @@ lands in another folder.
 
 from __future__ import annotations
 
-import math
 import os
 import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from robodance.backends.dynamixel.units import zero_offset_for
 from robodance.errors import ConfigError, UsageError
 from robodance.io import PathLike, write_text
 from robodance.robot.config import RobotConfig, parse_robot
@@ -49,8 +49,7 @@ def from_current_pose(
     """The robot is in its home pose: ``zero = ticks - direction · home · resolution / 2π``."""
     out = []
     for j, t, res in zip(robot.joints, ticks, resolution, strict=True):
-        zero = round(t - j.direction * j.home * res / (2 * math.pi))
-        out.append(JointCalibration(j.name, int(zero), j.direction))
+        out.append(JointCalibration(j.name, zero_offset_for(t, j.home, j.direction, res), j.direction))
     return out
 
 

@@ -14,7 +14,9 @@ config alone says how a joint is mounted.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -22,25 +24,47 @@ import numpy.typing as npt
 from robodance.backends.dynamixel.tables import load_model
 from robodance.robot.config import RobotConfig
 
-__all__ = ["JointUnits", "rad_to_ticks", "ticks_to_rad"]
+__all__ = ["JointUnits", "rad_to_ticks", "ticks_to_rad", "zero_offset_for"]
 
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
+#: Joint indices (positions in the robot's joint order) a conversion applies to; None: all.
+Joints = Sequence[int] | None
 
 
-def rad_to_ticks(angle: float, zero_offset: int, direction: int, resolution: int) -> float:
-    """Joint angle in rad -> servo position in ticks (not rounded)."""
+@overload
+def rad_to_ticks(angle: float, zero_offset: float, direction: float, resolution: float) -> float: ...
+@overload
+def rad_to_ticks(
+    angle: F64, zero_offset: F64 | float, direction: F64 | float, resolution: F64 | float
+) -> F64: ...
+def rad_to_ticks(angle: Any, zero_offset: Any, direction: Any, resolution: Any) -> Any:
+    """Joint angle in rad -> servo position in ticks (not rounded); scalars or arrays that broadcast."""
     return zero_offset + direction * angle * resolution / (2 * math.pi)
 
 
-def ticks_to_rad(ticks: float, zero_offset: int, direction: int, resolution: int) -> float:
-    """Servo position in ticks -> joint angle in rad."""
+@overload
+def ticks_to_rad(ticks: float, zero_offset: float, direction: float, resolution: float) -> float: ...
+@overload
+def ticks_to_rad(
+    ticks: F64, zero_offset: F64 | float, direction: F64 | float, resolution: F64 | float
+) -> F64: ...
+def ticks_to_rad(ticks: Any, zero_offset: Any, direction: Any, resolution: Any) -> Any:
+    """Servo position in ticks -> joint angle in rad; scalars or arrays that broadcast."""
     return direction * (ticks - zero_offset) * 2 * math.pi / resolution
+
+
+def zero_offset_for(ticks: float, angle: float, direction: int, resolution: int) -> int:
+    """The ``zero_offset`` that makes a servo at ``ticks`` read as ``angle`` rad (rounded to a tick)."""
+    return round(ticks - rad_to_ticks(angle, 0, direction, resolution))
 
 
 @dataclass(frozen=True)
 class JointUnits:
     """Vectorised conversion for a whole robot, arrays in joint order (J,).
+
+    Every method takes ``joints``: the indices of the joints its arrays hold (in that order),
+    for a conversion of some of the robot's joints; None (the default) means all of them.
 
     Attributes:
         zero: (J,) ticks at 0 rad. direction: (J,) ±1. resolution: (J,) ticks per revolution.
@@ -60,26 +84,30 @@ class JointUnits:
             ),
         )
 
+    def _of(self, joints: Joints) -> tuple[F64, F64, F64]:
+        if joints is None:
+            return self.zero, self.direction, self.resolution
+        k = list(joints)
+        return self.zero[k], self.direction[k], self.resolution[k]
+
     @property
     def rad_per_tick(self) -> F64:
         """(J,) rad per tick (positive)."""
         return np.asarray(2 * np.pi / self.resolution, dtype=np.float64)
 
-    def to_ticks(self, q: F64) -> I64:
+    def ticks(self, q: npt.ArrayLike, joints: Joints = None) -> F64:
+        """(..., J) rad -> (..., J) ticks, not rounded."""
+        zero, direction, resolution = self._of(joints)
+        return np.asarray(rad_to_ticks(np.asarray(q, dtype=np.float64), zero, direction, resolution))
+
+    def to_ticks(self, q: npt.ArrayLike, joints: Joints = None) -> I64:
         """(..., J) rad -> (..., J) int64 ticks, rounded to the nearest tick."""
-        t = self.zero + self.direction * np.asarray(q, dtype=np.float64) * self.resolution / (2 * np.pi)
-        return np.rint(t).astype(np.int64)
+        return np.rint(self.ticks(q, joints)).astype(np.int64)
 
-    def to_rad(self, ticks: npt.ArrayLike) -> F64:
+    def to_rad(self, ticks: npt.ArrayLike, joints: Joints = None) -> F64:
         """(..., J) ticks -> (..., J) rad."""
-        t = np.asarray(ticks, dtype=np.float64)
-        return np.asarray(self.direction * (t - self.zero) * 2 * np.pi / self.resolution, dtype=np.float64)
-
-    def to_rad_some(self, ticks: npt.ArrayLike, joints: list[int]) -> F64:
-        """Ticks of the joints at indices ``joints`` -> rad."""
-        t = np.asarray(ticks, dtype=np.float64)
-        d, z, r = self.direction[joints], self.zero[joints], self.resolution[joints]
-        return np.asarray(d * (t - z) * 2 * np.pi / r, dtype=np.float64)
+        zero, direction, resolution = self._of(joints)
+        return np.asarray(ticks_to_rad(np.asarray(ticks, dtype=np.float64), zero, direction, resolution))
 
     def limits_ticks(self, lower: F64, upper: F64) -> tuple[I64, I64]:
         """Joint limits (J,) rad -> the servo's (Min, Max) Position Limit (J,) ticks.
@@ -87,7 +115,6 @@ class JointUnits:
         A reversed joint (direction -1) swaps them. Rounded inwards, so the servo's limit never
         lies outside the joint's.
         """
-        a = self.zero + self.direction * np.asarray(lower) * self.resolution / (2 * np.pi)
-        b = self.zero + self.direction * np.asarray(upper) * self.resolution / (2 * np.pi)
+        a, b = self.ticks(lower), self.ticks(upper)
         lo, hi = np.minimum(a, b), np.maximum(a, b)
         return np.ceil(lo - 1e-9).astype(np.int64), np.floor(hi + 1e-9).astype(np.int64)

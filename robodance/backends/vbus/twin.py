@@ -52,7 +52,7 @@ class DigitalTwin:
         self.sim.send(self._angles(lambda s: s.traj))
         self.sim.advance(dt)
         q = self.sim.read_state().positions
-        ticks = self.units.zero + self.units.direction * q * self.units.resolution / (2 * np.pi)
+        ticks = self.units.ticks(q)
         for s, t in zip(servos, ticks, strict=True):
             if s is not None:
                 s.pos = float(t)
