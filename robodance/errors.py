@@ -19,6 +19,7 @@ __all__ = [
     "ModelError",
     "OutputError",
     "PlayFailed",
+    "PortLost",
     "RobodanceError",
     "UsageError",
 ]
@@ -72,3 +73,8 @@ class PlayFailed(RobodanceError):
     valid, the performance was not."""
 
     exit_code: int = 1
+
+
+class PortLost(BusError):
+    """The serial port itself went away (USB adapter unplugged or without power): no servo on it
+    can be reached any more, so code that stops servos one by one gives up on all of them."""

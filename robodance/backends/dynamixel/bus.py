@@ -12,7 +12,8 @@ What it adds to the SDK:
 * Reads poll the port with a short blocking timeout instead of the SDK's busy loop
   (``timeout=0``), which frees the CPU (and the GIL) while the bus is busy.
 * A lost port (USB adapter unplugged: pyserial raises, the SDK does not catch it) becomes a
-  BusError and the SDK's ``is_using`` flag is reset, so the next call can still try.
+  :class:`~robodance.errors.PortLost` (a BusError) and the SDK's ``is_using`` flag is reset, so
+  the next call can still try.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from robodance.backends.dynamixel.protocol import (
     parse_fast_sync_read,
 )
 from robodance.backends.dynamixel.tables import ItemSpec
-from robodance.errors import BusError
+from robodance.errors import BusError, PortLost
 
 __all__ = ["SDK_BAUDS", "DxlBus", "ReadResult", "list_serial_ports"]
 
@@ -221,7 +222,7 @@ class DxlBus:
             yield
         except _PORT_ERRORS as e:
             log.debug("serial error while %s: %r", what, e)
-            raise BusError(
+            raise PortLost(
                 f"lost the serial port {self.port_name} while {what}: the USB adapter was unplugged or lost power"
             ) from None
         finally:
