@@ -128,3 +128,40 @@ def test_cli_imports_stages_lazily() -> None:
                     assert n in LIGHT or not n.startswith(f"robodance.{heavy_stage}"), (
                         f"{path.name} imports {n} at module level"
                     )
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """robodance module -> the robodance modules it imports (module level or inside functions)."""
+    graph: dict[str, set[str]] = {}
+    for module, imports in MODULES.items():
+        targets = set()
+        for imp in imports:
+            if not imp.startswith("robodance."):
+                continue
+            target = imp[len("robodance.") :]
+            while target and target not in MODULES:  # `from robodance.x import name`: module x
+                target = target.rpartition(".")[0]
+            if target and target != module:
+                targets.add(target)
+        graph[module] = targets
+    return graph
+
+
+def test_no_import_cycles() -> None:
+    """No module imports, even lazily, a module that imports it back (directly or round a loop):
+    a shared piece lives in a module both can import (as backends.dynamixel.common does)."""
+    graph = _import_graph()
+    done: set[str] = set()
+
+    def visit(module: str, path: list[str]) -> None:
+        if module in path:
+            loop = [*path[path.index(module) :], module]
+            raise AssertionError("import cycle: " + " -> ".join(loop))
+        if module in done:
+            return
+        for target in sorted(graph[module]):
+            visit(target, [*path, module])
+        done.add(module)
+
+    for module in sorted(graph):
+        visit(module, [])

@@ -81,7 +81,7 @@ def test_no_goal_outside_limits_and_a_gentle_start(
         k = by_joint[w.servo_id]
         # Every goal that reached the bus lies within the servo limits derived from the config...
         assert lo_t[k] <= w.ticks <= hi_t[k], w
-        q = be.units.to_rad_some([w.ticks], [k])[0]
+        q = be.units.to_rad([w.ticks], [k])[0]
         # ...and so within the config's joint limits (to the rounding of one tick).
         assert robot.lower[k] - TICK <= q <= robot.upper[k] + TICK
         assert w.accepted

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robodance.backends.dynamixel.doctor import latency_timer
+from robodance.backends.dynamixel.common import latency_timer
 from robodance.backends.dynamixel.tables import Reg
 from robodance.backends.vbus import VBus
 from robodance.robot.config import RobotConfig, load_robot
@@ -176,11 +176,11 @@ def test_doctor_sums_up_what_the_failures_share(
 
 
 def test_latency_timer_of_an_ftdi_adapter(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import robodance.backends.dynamixel.doctor as doctor
+    import robodance.backends.dynamixel.common as common
 
     (tmp_path / "ttyUSB0").mkdir()
     (tmp_path / "ttyUSB0" / "latency_timer").write_text("16\n")
-    monkeypatch.setattr(doctor, "SYSFS_USB_SERIAL", tmp_path)
+    monkeypatch.setattr(common, "SYSFS_USB_SERIAL", tmp_path)
     lat = latency_timer("/dev/ttyUSB0")
     assert lat.ms == 16 and lat.kind == "ftdi" and lat.max_rate_hz == 56
     text = lat.advice()

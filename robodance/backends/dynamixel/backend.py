@@ -27,20 +27,20 @@ from __future__ import annotations
 import logging
 import math
 from types import TracebackType
-from typing import Final
 
 import numpy as np
 import numpy.typing as npt
 
 from robodance.backends.base import JointState
 from robodance.backends.dynamixel.bus import DxlBus, ReadResult
-from robodance.backends.dynamixel.protocol import HardwareError
+from robodance.backends.dynamixel.common import format_ids, latency_timer, no_servo_answered
+from robodance.backends.dynamixel.group import ServoGroup, decode
 from robodance.backends.dynamixel.tables import ModelSpec, Reg, load_model, model_by_number
 from robodance.backends.dynamixel.units import JointUnits
-from robodance.errors import BusError, ConfigError
+from robodance.errors import BusError, ConfigError, PortLost
 from robodance.robot.config import RobotConfig, StopPolicy
 
-__all__ = ["DynamixelBackend", "format_ids"]
+__all__ = ["DynamixelBackend"]
 
 log = logging.getLogger(__name__)
 F64 = npt.NDArray[np.float64]
@@ -54,26 +54,6 @@ _GROUP_REGS = (
     Reg.PRESENT_TEMPERATURE, Reg.TORQUE_ENABLE, Reg.BUS_WATCHDOG, Reg.PROFILE_VELOCITY,
     Reg.PROFILE_ACCELERATION,
 )  # fmt: skip
-#: After this many Fast Sync Read failures in a row that a Sync Read then served, stop trying it.
-_FSR_STRIKES = 3
-
-
-#: A read given up on is blamed on noise, not silence, when at least this many (and this share)
-#: of the latest status packets failed their checksum. A loose cable loses whole packets; a
-#: clean bus corrupts fewer than one in ten thousand.
-_NOISE_MIN: Final[int] = 5
-_NOISE_RATE: Final[float] = 0.02
-
-
-def format_ids(ids: list[int]) -> str:
-    """``[1, 2, 3, 5]`` -> ``"1-3, 5"``."""
-    out: list[str] = []
-    for i in sorted(ids):
-        if out and out[-1].split("-")[-1] == str(i - 1):
-            out[-1] = f"{out[-1].split('-')[0]}-{i}"
-        else:
-            out.append(str(i))
-    return ", ".join(out)
 
 
 class DynamixelBackend:
@@ -130,10 +110,9 @@ class DynamixelBackend:
         #: Present Position is the board's guess and the start pose is unknown (play does not ramp
         #: from it; the board makes its own slow first move).
         self.start_pose_known = all(m.position_feedback for m in self.models)
+        self.servos = ServoGroup(self.bus, self.ids, self.models, self.joint_names)
         self.slow_every = max(1, round(robot.control_rate / status_rate))
         self._want_fast = fast_sync_read
-        self._fast = False
-        self._fsr_strikes = 0
         self._armed = False
         self._stopped: StopPolicy | None = None
         self._ticks = 0
@@ -150,9 +129,6 @@ class DynamixelBackend:
         self.stop_error: str | None = None
         #: Servos the last :meth:`stop` could not reach (their Bus Watchdog stops them).
         self.unreached: list[int] = []
-
-    def _label(self, dxl_id: int) -> str:
-        return f"servo {dxl_id} ({self.joint_names[self.ids.index(dxl_id)]})"
 
     # --- connect ----------------------------------------------------------------------------
 
@@ -175,8 +151,6 @@ class DynamixelBackend:
             raise
         if self.bus.low_latency():
             log.debug("low-latency mode set on %s", self.bus.port_name)
-        from robodance.backends.dynamixel.doctor import latency_timer
-
         lat = latency_timer(self.bus.port_name)
         if lat.ms is not None and lat.ms > 2:
             log.warning(
@@ -202,20 +176,16 @@ class DynamixelBackend:
                     else f"model number {number} (no robodance table)"
                 )
                 wrong.append(
-                    f"{self._label(dxl_id)} answers as {what}, but {self.robot.path or self.robot.name} says "
+                    f"{self.servos.label(dxl_id)} answers as {what}, but {self.robot.path or self.robot.name} says "
                     f"{spec.name} (model {spec.number}); fix its servo_model or the servo's ID"
                 )
         where = self.bus.where()
         problems = []
         if missing and len(missing) == len(self.ids):
-            problems.append(
-                f"no servo answered on {where} (expected IDs {format_ids(self.ids)}): check the servo power "
-                f"supply and the cable, or find their IDs and baud with "
-                f"`robodance scan --port {self.bus.port_name} --all-bauds`"
-            )
+            problems.append(no_servo_answered(where, self.ids, self.bus.port_name))
         elif missing:
             answered = [i for i in self.ids if i not in missing]
-            names = ", ".join(self._label(i) for i in missing)
+            names = ", ".join(self.servos.label(i) for i in missing)
             problems.append(
                 f"{'servos' if len(missing) > 1 else ''} {names} did not answer on {where} "
                 f"(servos {format_ids(answered)} did): check {'their' if len(missing) > 1 else 'its'} cable and "
@@ -224,34 +194,26 @@ class DynamixelBackend:
         problems += wrong
         if problems:
             raise BusError("; ".join(p.strip() for p in problems))
-        self._fast = self._want_fast and all(
+        self.servos.fast = self._want_fast and all(
             m.supports_fast_sync_read(self.firmware[i]) for i, m in zip(self.ids, self.models, strict=True)
         )
         log.debug(
-            "found %d servos on %s (%s reads)", len(self.ids), where, "fast sync" if self._fast else "sync"
+            "found %d servos on %s (%s reads)",
+            len(self.ids),
+            where,
+            "fast sync" if self.servos.fast else "sync",
         )
 
     def hardware_errors(self) -> dict[int, int]:
         """Hardware Error Status (70) of every servo that reports one: {id: bits}."""
-        out = {}
-        for dxl_id, spec in zip(self.ids, self.models, strict=True):
-            v = self.bus.read(dxl_id, spec[Reg.HARDWARE_ERROR_STATUS])
-            if v:
-                out[dxl_id] = v
-        return out
-
-    def _describe_errors(self, errors: dict[int, int]) -> list[str]:
-        return [
-            f"{self._label(i)}: {HardwareError.describe(v)} (Hardware Error Status 0x{v:02X})"
-            for i, v in errors.items()
-        ]
+        return self.servos.hardware_errors()
 
     def _check_hardware_errors(self) -> None:
         errors = self.hardware_errors()
         if errors:
             raise BusError(
                 "hardware error before start: "
-                + "; ".join(self._describe_errors(errors))
+                + "; ".join(self.servos.describe_errors(errors))
                 + f"; remove the cause, then power-cycle the servos or run `robodance doctor --port "
                 f"{self.bus.port_name} --robot {self.robot.path or self.robot.name} --reboot`"
             )
@@ -289,7 +251,7 @@ class DynamixelBackend:
                 "(support the robot)", format_ids(needs_off),
             )  # fmt: skip
             for dxl_id in needs_off:
-                bus.write(dxl_id, self.models[self.ids.index(dxl_id)][Reg.TORQUE_ENABLE], 0)
+                bus.write(dxl_id, self.servos.spec(dxl_id)[Reg.TORQUE_ENABLE], 0)
         for dxl_id, spec, changes in eeprom:
             for reg, value in changes:
                 log.debug("servo %d: %s := %d", dxl_id, reg.value, value)
@@ -307,127 +269,51 @@ class DynamixelBackend:
             acc[dxl_id] = max(1, min(int(pa.max or 32767), math.ceil(j.max_accel / pa.scale)))
         return vel, acc
 
-    def _write_verified(self, reg: Reg, values: dict[int, int], what: str) -> None:
-        """SYNC_WRITE then read back (a SYNC_WRITE is never acknowledged); per-servo retries."""
-        item = self.models[0][reg]
-        for _ in range(self.bus.retries):
-            self.bus.sync_write(item.address, item.size, values)
-            back = self.bus.sync_read(item.address, item.size, list(values))
-            bad = [
-                i for i, r in back.items()
-                if r.data is None or item.decode(int.from_bytes(r.data, "little")) != values[i]
-            ]  # fmt: skip
-            if not bad:
-                return
-            values_left = {i: values[i] for i in bad}
-            for dxl_id in bad:
-                try:
-                    self.bus.write(dxl_id, item, values[dxl_id], retries=1)
-                    values_left.pop(dxl_id)
-                except BusError as e:
-                    log.debug("%s: %s", what, e)
-            if not values_left:
-                return
-            values = values_left
-        raise BusError(
-            f"could not {what} on {', '.join(self._label(i) for i in values)} "
-            f"({reg.value}({item.address}), {self.bus.retries} tries)"
-        )
-
     def arm(self, hold: F64) -> None:
         """Goal := ``hold`` (verified), then torque on, then the Bus Watchdog."""
         errors = self.hardware_errors()
         if errors:
-            raise BusError("hardware error: " + "; ".join(self._describe_errors(errors)))
+            raise BusError("hardware error: " + "; ".join(self.servos.describe_errors(errors)))
         ticks = self._goal_ticks(hold)
-        self._write_verified(
+        self.servos.write_verified(
             Reg.GOAL_POSITION, dict(zip(self.ids, ticks, strict=True)), "set the goal to the present pose"
         )
         vel, acc = self._profile()
-        self._write_verified(Reg.PROFILE_ACCELERATION, acc, "set the profile acceleration")
-        self._write_verified(Reg.PROFILE_VELOCITY, vel, "set the profile velocity")
-        self._write_verified(Reg.TORQUE_ENABLE, dict.fromkeys(self.ids, 1), "turn torque on")
+        self.servos.write_verified(Reg.PROFILE_ACCELERATION, acc, "set the profile acceleration")
+        self.servos.write_verified(Reg.PROFILE_VELOCITY, vel, "set the profile velocity")
+        self.servos.write_verified(Reg.TORQUE_ENABLE, dict.fromkeys(self.ids, 1), "turn torque on")
         self._armed = True
         self.was_armed = True
         self._stopped = None
         units = max(1, min(127, round(self.robot.bus.watchdog / 0.02)))
-        self._write_verified(Reg.BUS_WATCHDOG, dict.fromkeys(self.ids, units), "arm the Bus Watchdog")
+        self.servos.write_verified(Reg.BUS_WATCHDOG, dict.fromkeys(self.ids, units), "arm the Bus Watchdog")
         log.info("torque on; Bus Watchdog %d ms", units * 20)
 
-    def _goal_ticks(self, q: F64) -> list[int]:
+    def _goal_ticks(self, q: F64, ids: list[int] | None = None) -> list[int]:
+        """Goal ticks of servos ``ids`` (default: all) for angles ``q`` (rad, in that order)."""
         # Defence in depth: clamp to the config's limits here too, then to the servo's 48/52.
+        k = list(range(len(self.ids))) if ids is None else [self.servos.index(i) for i in ids]
         q = np.asarray(q, dtype=np.float64)
-        if q.shape != (len(self.ids),) or not np.all(np.isfinite(q)):
+        if q.shape != (len(k),) or not np.all(np.isfinite(q)):
             bad = (
-                [self.joint_names[k] for k in np.flatnonzero(~np.isfinite(q))]
-                if q.shape == (len(self.ids),)
+                [self.joint_names[k[n]] for n in np.flatnonzero(~np.isfinite(q))]
+                if q.shape == (len(k),)
                 else []
             )
             raise BusError(
-                f"refusing to send goal {q.tolist()}: not {len(self.ids)} finite angles {bad or ''}".strip()
+                f"refusing to send goal {q.tolist()}: not {len(k)} finite angles {bad or ''}".strip()
             )
-        q = np.clip(q, self.robot.lower, self.robot.upper)
-        t = np.clip(self.units.to_ticks(q), self.min_ticks, self.max_ticks)
+        q = np.clip(q, self.robot.lower[k], self.robot.upper[k])
+        t = np.clip(self.units.to_ticks(q, k), self.min_ticks[k], self.max_ticks[k])
         return [int(v) for v in t]
 
     def send(self, positions: F64) -> None:
         if not self._armed:
             raise BusError("goal sent before arm(): refusing (torque is off)")
-        item = self.models[0][Reg.GOAL_POSITION]
+        item = self.servos.item(Reg.GOAL_POSITION)
         self.bus.sync_write(
             item.address, item.size, dict(zip(self.ids, self._goal_ticks(positions), strict=True))
         )
-
-    def _group_read(self, address: int, size: int) -> dict[int, ReadResult]:
-        """Fast Sync Read if available (falling back), else Sync Read; servos that did not
-        answer are asked again (``retries`` tries in all); names the silent ones if it gives up."""
-        if self._fast:
-            got = self.bus.fast_sync_read(address, size, self.ids)
-            if got is not None:
-                self._fsr_strikes = 0
-                return got
-        answered: dict[int, ReadResult] = {}
-        for _ in range(self.bus.retries):
-            ask = [i for i in self.ids if i not in answered]
-            res = self.bus.sync_read(address, size, ask)
-            answered.update({i: r for i, r in res.items() if r.data is not None})
-            if len(answered) == len(self.ids):
-                if self._fast:
-                    self._fsr_strikes += 1
-                    if self._fsr_strikes >= _FSR_STRIKES:
-                        log.info("Fast Sync Read keeps failing while Sync Read works: using Sync Read")
-                        self._fast = False
-                return {i: answered[i] for i in self.ids}
-        silent = [i for i in self.ids if i not in answered]
-        if len(silent) == len(self.ids):
-            raise BusError(
-                f"no servo answers on {self.bus.where()} any more ({self.bus.retries} tries reading address "
-                f"{address}): the servo power or the bus cable was lost"
-            )
-        bad, seen = self.bus.corruption()
-        if bad >= _NOISE_MIN and bad >= _NOISE_RATE * seen:
-            # Servos that answer with broken checksums are not silent: the wire is noisy.
-            raise BusError(
-                f"replies from {', '.join(self._label(i) for i in silent)} arrived corrupted "
-                f"{self.bus.retries} times in a row on {self.bus.where()} ({bad} of the last {seen} status "
-                f"packets failed their checksum): electrical noise or a bad connection on the bus; check "
-                "the cable (length, connectors, twisted data and ground), the supply's ground, or try a "
-                "lower baud"
-            )
-        raise BusError(
-            f"{', '.join(self._label(i) for i in silent)} went silent on {self.bus.where()} "
-            f"(no answer reading address {address} after {self.bus.retries} tries): check "
-            f"{'their' if len(silent) > 1 else 'its'} cable and power"
-        )
-
-    def _decode(self, reg: Reg, res: dict[int, ReadResult], base: int) -> list[float]:
-        out = []
-        for dxl_id, spec in zip(self.ids, self.models, strict=True):
-            it = spec[reg]
-            data = res[dxl_id].data or b""
-            raw = int.from_bytes(data[it.address - base : it.address - base + it.size], "little")
-            out.append(float(it.decode(raw)))
-        return out
 
     def advance(self, dt: float) -> None:
         """Hardware moves in real time; the loop calls this before it waits for the next tick,
@@ -439,28 +325,30 @@ class DynamixelBackend:
         self._ticks += 1
 
     def _status_read(self) -> None:
-        res = self._group_read(_BLOCK_START, _BLOCK_LEN)
+        res = self.servos.read(_BLOCK_START, _BLOCK_LEN)
         self._alerted |= {i for i, r in res.items() if r.alert}
-        vel = self._decode(Reg.PRESENT_VELOCITY, res, _BLOCK_START)
+        vel = self.servos.decode(Reg.PRESENT_VELOCITY, res, _BLOCK_START)
         self._slow["velocities"] = (
-            self.units.direction * np.array(vel) * self.models[0][Reg.PRESENT_VELOCITY].scale
+            self.units.direction * np.array(vel) * self.servos.item(Reg.PRESENT_VELOCITY).scale
         )
         cur = []
         for dxl_id, spec in zip(self.ids, self.models, strict=True):
             if Reg.PRESENT_CURRENT in spec:
                 it = spec[Reg.PRESENT_CURRENT]
-                cur.append(self._decode_one(it.reg, spec, res[dxl_id]) * it.scale)
+                cur.append(decode(it, res[dxl_id].data, _BLOCK_START) * it.scale)
             else:  # load in % of stall torque -> an estimate of the current
                 it = spec[Reg.PRESENT_LOAD]
-                cur.append(self._decode_one(it.reg, spec, res[dxl_id]) * it.scale / 100 * spec.stall_current)
+                cur.append(decode(it, res[dxl_id].data, _BLOCK_START) * it.scale / 100 * spec.stall_current)
         self._slow["currents"] = self.units.direction * np.array(cur)
-        self._slow["voltages"] = np.array(self._decode(Reg.PRESENT_INPUT_VOLTAGE, res, _BLOCK_START)) * 0.1
-        self._slow["temperatures"] = np.array(self._decode(Reg.PRESENT_TEMPERATURE, res, _BLOCK_START))
-        wd = self._group_read(self.models[0][Reg.BUS_WATCHDOG].address, 1)
+        self._slow["voltages"] = (
+            np.array(self.servos.decode(Reg.PRESENT_INPUT_VOLTAGE, res, _BLOCK_START)) * 0.1
+        )
+        self._slow["temperatures"] = np.array(self.servos.decode(Reg.PRESENT_TEMPERATURE, res, _BLOCK_START))
+        wd = self.servos.read(self.servos.item(Reg.BUS_WATCHDOG).address, 1)
         tripped = [i for i, r in wd.items() if r.data and r.data[0] == 0xFF]
         if tripped:
             raise BusError(
-                f"{', '.join(self._label(i) for i in tripped)} stopped by the Bus Watchdog: the host did not "
+                f"{', '.join(self.servos.label(i) for i in tripped)} stopped by the Bus Watchdog: the host did not "
                 f"talk to {'them' if len(tripped) > 1 else 'it'} for over {self.robot.bus.watchdog:g} s "
                 "(the computer stalled, or the bus was interrupted)"
             )
@@ -468,19 +356,14 @@ class DynamixelBackend:
     def read_state(self) -> JointState:
         """Present positions (one group read), with the latest slow values; the Alert bit of any
         servo adds its Hardware Error Status to ``errors``."""
-        item = self.models[0][Reg.PRESENT_POSITION]
-        res = self._group_read(item.address, item.size)
-        q = self.units.to_rad(np.array(self._decode(Reg.PRESENT_POSITION, res, item.address)))
+        ticks, res = self._read_present()
+        q = self.units.to_rad(ticks)
         self._last_q = q
         errors: tuple[str, ...] = ()
         alerted = self._alerted | {i for i, r in res.items() if r.alert}
         self._alerted = set()
         if alerted:
-            found = {}
-            for dxl_id in sorted(alerted):
-                spec = self.models[self.ids.index(dxl_id)]
-                found[dxl_id] = self.bus.read(dxl_id, spec[Reg.HARDWARE_ERROR_STATUS]) or 0
-            errors = tuple(self._describe_errors({i: v for i, v in found.items() if v}))
+            errors = tuple(self.servos.describe_errors(self.servos.hardware_errors(sorted(alerted))))
         return JointState(
             positions=q,
             velocities=self._slow["velocities"],
@@ -490,18 +373,15 @@ class DynamixelBackend:
             errors=errors,
         )
 
-    @staticmethod
-    def _decode_one(reg: Reg, spec: ModelSpec, r: ReadResult) -> float:
-        it = spec[reg]
-        data = r.data or b""
-        off = it.address - _BLOCK_START
-        return float(it.decode(int.from_bytes(data[off : off + it.size], "little")))
+    def _read_present(self) -> tuple[F64, dict[int, ReadResult]]:
+        """(J,) Present Position in ticks, and the group read's answers (one read)."""
+        item = self.servos.item(Reg.PRESENT_POSITION)
+        res = self.servos.read(item.address, item.size)
+        return np.array(self.servos.decode(Reg.PRESENT_POSITION, res, item.address)), res
 
     def present_ticks(self) -> list[int]:
         """(J,) Present Position in ticks, one group read."""
-        item = self.models[0][Reg.PRESENT_POSITION]
-        res = self._group_read(item.address, item.size)
-        return [int(v) for v in self._decode(Reg.PRESENT_POSITION, res, item.address)]
+        return [int(v) for v in self._read_present()[0]]
 
     def torque_off(self) -> list[int]:
         """Torque off on every servo (each write acknowledged); returns the IDs that had it on."""
@@ -515,9 +395,7 @@ class DynamixelBackend:
 
     def present_positions(self) -> F64:
         """(J,) rad, one group read (used by calibration and the hold stop)."""
-        item = self.models[0][Reg.PRESENT_POSITION]
-        res = self._group_read(item.address, item.size)
-        return self.units.to_rad(np.array(self._decode(Reg.PRESENT_POSITION, res, item.address)))
+        return self.units.to_rad(self._read_present()[0])
 
     # --- stop, close ----------------------------------------------------------------------------
 
@@ -528,35 +406,39 @@ class DynamixelBackend:
         self._stopped = policy
         failures: list[str] = []
         unreached: list[int] = []
-        wd = self.models[0][Reg.BUS_WATCHDOG]
+        wd = self.servos.item(Reg.BUS_WATCHDOG)
         for dxl_id in self.ids:
             try:
                 self.bus.write(dxl_id, wd, 0)
+            except PortLost as e:  # no servo can be reached through a port that is gone
+                failures.append(str(e))
+                unreached = list(self.ids)
+                break
             except BusError as e:
                 failures.append(str(e))
                 unreached.append(dxl_id)
-                if not self.bus.is_open or "lost the serial port" in str(e):
+                if not self.bus.is_open:
                     unreached = list(self.ids)
                     break
         reach = [i for i in self.ids if i not in unreached]
         if policy == "hold" and reach:
             try:
-                item = self.models[0][Reg.PRESENT_POSITION]
+                item = self.servos.item(Reg.PRESENT_POSITION)
                 res = self.bus.sync_read(item.address, item.size, reach)
                 here = [i for i in reach if res[i].data is not None]
                 if here:
-                    ticks = self._decode_some(Reg.PRESENT_POSITION, res, item.address, here)
-                    goal = self._goal_ticks_some(
-                        self.units.to_rad_some(ticks, [self.ids.index(i) for i in here]), here
+                    ticks = self.servos.decode(Reg.PRESENT_POSITION, res, item.address, here)
+                    goal = self._goal_ticks(
+                        self.units.to_rad(ticks, [self.servos.index(i) for i in here]), here
                     )
-                    self._write_verified(
+                    self.servos.write_verified(
                         Reg.GOAL_POSITION, dict(zip(here, goal, strict=True)), "hold the present pose"
                     )
                 unreached += [i for i in reach if i not in here]
             except BusError as e:
                 failures.append(str(e))
         elif reach:
-            te = self.models[0][Reg.TORQUE_ENABLE]
+            te = self.servos.item(Reg.TORQUE_ENABLE)
             for dxl_id in reach:
                 try:
                     self.bus.write(dxl_id, te, 0)
@@ -573,24 +455,6 @@ class DynamixelBackend:
                 + "; unreachable servos stop on their own through the Bus Watchdog"
             )
         log.info("stopped: %s", "holding the pose (torque on)" if policy == "hold" else "torque off")
-
-    def _decode_some(self, reg: Reg, res: dict[int, ReadResult], base: int, ids: list[int]) -> list[float]:
-        out = []
-        for dxl_id in ids:
-            it = self.models[self.ids.index(dxl_id)][reg]
-            data = res[dxl_id].data or b""
-            out.append(
-                float(
-                    it.decode(int.from_bytes(data[it.address - base : it.address - base + it.size], "little"))
-                )
-            )
-        return out
-
-    def _goal_ticks_some(self, q: F64, ids: list[int]) -> list[int]:
-        k = [self.ids.index(i) for i in ids]
-        q = np.clip(q, self.robot.lower[k], self.robot.upper[k])
-        t = np.rint(self.units.zero[k] + self.units.direction[k] * q * self.units.resolution[k] / (2 * np.pi))
-        return [int(v) for v in np.clip(t, self.min_ticks[k], self.max_ticks[k])]
 
     def close(self) -> None:
         """Stop by the config's policy if the loop did not, then release the port. Never raises

@@ -15,6 +15,7 @@ lands in another folder.
 
 from __future__ import annotations
 
+import math
 import os
 import tomllib
 from collections.abc import Callable, Sequence

@@ -13,72 +13,17 @@ Checks, each a :class:`Check` with a verdict and, when something is wrong, what 
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Literal
 
+from robodance.backends.dynamixel.common import format_ids, latency_timer, no_servo_answered
 from robodance.backends.dynamixel.protocol import HardwareError
 from robodance.backends.dynamixel.tables import Reg, load_model, model_by_number
 from robodance.robot.config import RobotConfig
 
-__all__ = ["Check", "DoctorReport", "Latency", "latency_timer", "run_doctor"]
+__all__ = ["Check", "DoctorReport", "run_doctor"]
 
 Verdict = Literal["ok", "warn", "fail"]
-#: Sysfs folder of USB serial devices (ftdi_sio and friends expose latency_timer there).
-SYSFS_USB_SERIAL = Path("/sys/bus/usb-serial/devices")
-
-
-@dataclass(frozen=True)
-class Latency:
-    """The serial latency of a port.
-
-    Attributes:
-        ms: The latency timer in ms, or None when the port has none (pty, CDC-ACM, not Linux).
-        kind: ``"ftdi"`` (sysfs latency_timer), ``"pty"``, ``"acm"`` or ``"unknown"``.
-        path: The sysfs file, when there is one.
-    """
-
-    ms: int | None
-    kind: str
-    path: Path | None = None
-
-    @property
-    def max_rate_hz(self) -> int:
-        """Rough cap of a loop that reads once per tick: 1 / (latency + ~2 ms of bus and USB)."""
-        return round(1000 / ((self.ms or 0) + 2))
-
-    def advice(self) -> str:
-        if self.kind == "pty":
-            return "a pseudo-terminal (virtual bus): no USB latency timer applies"
-        if self.kind == "acm":
-            return "a CDC-ACM device: it has no latency timer (USB full-speed frames, about 1 ms)"
-        if self.ms is None:
-            return "latency timer unknown (not a Linux FTDI adapter)"
-        if self.ms <= 2:
-            return f"latency timer {self.ms} ms: good"
-        return (
-            f"latency timer {self.ms} ms caps the control loop at about {self.max_rate_hz} Hz; set 1 ms: "
-            f"`echo 1 | sudo tee {self.path}` (until unplugged), or for good a udev rule "
-            '`ACTION=="add", SUBSYSTEM=="usb-serial", DRIVER=="ftdi_sio", ATTR{latency_timer}="1"` in '
-            "/etc/udev/rules.d/99-dynamixel.rules (robodance also asks pyserial for low-latency mode, "
-            "which works without root on most FTDI drivers)"
-        )
-
-
-def latency_timer(port: str) -> Latency:
-    """Read the Linux latency timer of ``port`` (resolving /dev/serial/by-id links)."""
-    real = os.path.realpath(port)
-    name = os.path.basename(real)
-    if real.startswith("/dev/pts/") or name.startswith("pts") or name.startswith("ptmx"):
-        return Latency(None, "pty")
-    if name.startswith("ttyACM"):
-        return Latency(None, "acm")
-    path = SYSFS_USB_SERIAL / name / "latency_timer"
-    try:
-        return Latency(int(path.read_text().strip()), "ftdi", path)
-    except (OSError, ValueError):
-        return Latency(None, "unknown")
 
 
 @dataclass(frozen=True)
@@ -216,8 +161,6 @@ def _hint(
     robot: RobotConfig, where: str, port: str, missing: list[int], wrong: list[int], others: list[int]
 ) -> str | None:
     """One line after the report: what the failed servos have in common, and what to run next."""
-    from robodance.backends.dynamixel.backend import format_ids
-
     ids = [j.servo_id for j in robot.joints]
     name = robot.path or robot.name
     scan = f"`robodance scan --port {port} --all-bauds`"
@@ -230,10 +173,7 @@ def _hint(
                 f"{format_ids(others)} did: is --robot right? see every servo's ID and baud with {scan}"
             )
         else:
-            parts.append(
-                f"no servo answered on {where} (expected IDs {format_ids(ids)}): check the servo power "
-                f"supply and the cable, or find their IDs and baud with {scan}"
-            )
+            parts.append(no_servo_answered(where, ids, port))
     elif missing:
         answered = [i for i in ids if i not in missing]
         parts.append(
@@ -249,6 +189,4 @@ def _hint(
 
 
 def _servos(ids: list[int]) -> str:
-    from robodance.backends.dynamixel.backend import format_ids
-
     return f"{'servos' if len(ids) > 1 else 'servo'} {format_ids(ids)}"
