@@ -225,7 +225,11 @@ def register(
         "part-way down the decay (a warning says so). Ctrl-C keeps the finished epochs and prints the "
         "command that resumes.",
     )
-    p.add_argument("--preset", choices=list(PRESETS), help="model preset (paper, default, dnn, ae)")
+    p.add_argument(
+        "--preset",
+        choices=list(PRESETS),
+        help="model preset: " + ", ".join(f"{name} ({preset.kind})" for name, preset in PRESETS.items()),
+    )
     p.add_argument("--data", required=True, help="pose data: .npz, BVH, OpenPose folder, or a folder of them")
     p.add_argument("--out", required=True, help="run folder for checkpoints and the loss curve")
     p.add_argument("--epochs", type=int,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import logging
-import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robodance.errors import FormatError, ModelError
-from robodance.generate.presets import Kind, Preset
+from robodance.generate.presets import Kind, ModelKind, Preset, kind_of
 from robodance.io import PathLike
 from robodance.pose import clean
 from robodance.pose.sequence import PoseSequence, load_poses
@@ -39,6 +39,7 @@ __all__ = [
     "min_frames",
     "prepare",
     "resample",
+    "sequences_of",
     "to_normalized",
 ]
 
@@ -86,6 +87,16 @@ def load_sequences(path: PathLike) -> list[PoseSequence]:
     if not seqs:
         raise FormatError(f"{path}: no pose sequences found")
     return seqs
+
+
+def sequences_of(
+    data: PathLike | Sequence[PoseSequence], name: str | None, *, default: str = "sequences"
+) -> tuple[list[PoseSequence], str]:
+    """``data`` as sequences (:func:`load_sequences` for a path; sequences as given) and its name in
+    messages: ``name``, else the path, else ``default``."""
+    if isinstance(data, str | os.PathLike):
+        return load_sequences(data), name or str(data)
+    return list(data), name or default
 
 
 def to_normalized(seq: PoseSequence) -> PoseSequence:
@@ -163,14 +174,19 @@ class Codec:
 
     # -- sizes ---------------------------------------------------------------------------------
     @property
+    def spec(self) -> ModelKind:
+        """The registry entry of :attr:`kind`."""
+        return kind_of(self.kind)
+
+    @property
     def dim(self) -> int:
-        """Output dimension of the MDN: 3 for ``joint_lstm`` (x, y, c), else 2 per modelled joint."""
-        return 3 if self.kind == "joint_lstm" else 2 * len(self.joints)
+        """Output dimension of the MDN: 3 for joint steps (x, y, c), else 2 per modelled joint."""
+        return 3 if self.spec.joint_steps else 2 * len(self.joints)
 
     @property
     def mdn_dim(self) -> int:
         """Dimension of the MDN's points: :attr:`dim`, doubled (velocity, position) for an anchored model."""
-        return 2 * self.dim if self.kind == "frame_lstm" and self.anchor > 0 else self.dim
+        return 2 * self.dim if self.spec.recurrent and self.anchor > 0 else self.dim
 
     @property
     def cond_dim(self) -> int:
@@ -179,9 +195,7 @@ class Codec:
     @property
     def input_dim(self) -> int:
         """Features per model step."""
-        if self.kind == "joint_lstm":
-            return 3
-        if self.kind == "frame_lstm":
+        if self.spec.recurrent:
             return 2 * self.dim + self.cond_dim
         return self.dim
 
@@ -223,7 +237,7 @@ class Codec:
         keypoints by interpolation (``fallback``: ``(J, 2)`` for a joint that is never present).
         """
         kp = seq.keypoints
-        if self.kind == "joint_lstm":
+        if self.spec.joint_steps:
             return kp.reshape(-1, 3).astype(np.float32)
         xy = kp[:, self.joints, :2]
         conf = kp[:, self.joints, 2]
@@ -265,7 +279,7 @@ class Codec:
         confidence is clipped to [0, 1] and every frame is re-centred on its neck (the contract's
         origin), since the paper's model predicts the neck like any other joint.
         """
-        if self.kind == "joint_lstm":
+        if self.spec.joint_steps:
             kp = raw.reshape(-1, NUM_KEYPOINTS, 3).astype(np.float32).copy()
             kp[..., 2] = np.clip(kp[..., 2], 0.0, 1.0)
             kp[..., :2] -= kp[:, NECK : NECK + 1, :2]
@@ -284,13 +298,7 @@ class Codec:
 
 def min_frames(preset: Preset) -> int:
     """The fewest frames (at the preset's fps) a sequence needs to give one training example."""
-    if preset.kind == "joint_lstm":
-        return math.ceil((preset.lookback + 1) / NUM_KEYPOINTS)
-    if preset.kind == "window_mlp":
-        return preset.lookback + 1
-    if preset.kind == "frame_lstm":
-        return preset.chunk + 1
-    return 1
+    return preset.spec.min_frames(preset)
 
 
 @dataclass(frozen=True)
@@ -345,7 +353,7 @@ def _bpm_of(seqs: Sequence[PoseSequence]) -> float:
 
 def fit_codec(preset: Preset, seqs: Sequence[PoseSequence]) -> tuple[Codec, F32]:
     """Fit the codec's statistics on normalised, resampled sequences; returns it and the fallback pose."""
-    if preset.kind == "joint_lstm":
+    if preset.spec.joint_steps:
         steps = np.concatenate([s.keypoints.reshape(-1, 3) for s in seqs], axis=0)
         lo, hi = steps.min(axis=0), steps.max(axis=0)
         rng = np.where(hi - lo > 1e-6, hi - lo, 1.0).astype(np.float32)
@@ -364,7 +372,7 @@ def fit_codec(preset: Preset, seqs: Sequence[PoseSequence]) -> tuple[Codec, F32]
     )
     raw = [probe.positions(s, fallback) for s in seqs]
     allp = np.concatenate(raw, axis=0)
-    if preset.kind == "frame_lstm":
+    if preset.spec.recurrent:
         offset = allp.mean(axis=0)
         scale = np.maximum(allp.std(axis=0), 1e-3)
         vel = np.concatenate([np.diff(r, axis=0) for r in raw if len(r) > 1], axis=0)
@@ -441,7 +449,7 @@ def prepare(
     targets: list[F32] = []
     for s in long:
         raw = codec.positions(s, fallback)
-        if preset.kind == "frame_lstm":
+        if preset.spec.recurrent:
             cond = beat_features(s.labels["beat"]) if codec.cond_dim else None
             x = codec.frame_inputs(raw, cond)
             arrays.append(x)
@@ -457,7 +465,7 @@ def prepare(
     for a in arrays:
         h.update(np.ascontiguousarray(a).tobytes())
     # Primes must fill a window model's lookback; LSTMs warm up on ``prime_frames`` frames.
-    prime_len = max(prime_frames, preset.lookback + 1 if preset.kind == "window_mlp" else 1)
+    prime_len = max(prime_frames, preset.lookback + 1 if preset.spec.frame_window else 1)
     primes, prime_beats = _pick_primes(long, prime_len, 8)
     return TrainingSet(
         codec=codec,

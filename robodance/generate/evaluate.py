@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Final
@@ -29,7 +28,7 @@ import numpy.typing as npt
 
 from robodance.errors import FormatError, UsageError
 from robodance.generate import metrics
-from robodance.generate.data import load_sequences, resample, to_normalized
+from robodance.generate.data import resample, sequences_of, to_normalized
 from robodance.generate.runtime import Generator
 from robodance.io import PathLike
 from robodance.pose.sequence import PoseSequence
@@ -150,12 +149,7 @@ def evaluate(
     fps = gens[0].fps
     if any(abs(g.fps - fps) > 1e-9 for g in gens):
         raise UsageError("models with different frame rates cannot share one table; evaluate them apart")
-    if isinstance(real, str | os.PathLike):
-        real_name = real_name or str(real)
-        real_seqs = load_sequences(real)
-    else:
-        real_seqs = list(real)
-        real_name = real_name or "sequences"
+    real_seqs, real_name = sequences_of(real, real_name)
     seqs = [resample(to_normalized(s), fps) for s in real_seqs]
     wlen = max(4, round(window * fps))
     if max(s.num_frames for s in seqs) < wlen:

@@ -15,7 +15,8 @@ torch loss here equals :func:`robodance.generate.mdn.nll` (tested).
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Callable
+from typing import Any, Final
 
 import torch
 from torch import Tensor, nn
@@ -24,6 +25,7 @@ from robodance.generate.mdn import SIGMA_EPS
 from robodance.generate.presets import Preset
 
 __all__ = [
+    "BUILDERS",
     "FrameAE",
     "FrameLSTM",
     "GeneratorModel",
@@ -371,15 +373,18 @@ class _AEStep(nn.Module):
 # -- construction ------------------------------------------------------------------------------------
 
 
+#: Kind name -> the network of a preset of that kind, given the MDN dimension and the features per step.
+BUILDERS: Final[dict[str, Callable[[Preset, int, int], GeneratorModel]]] = {
+    "joint_lstm": lambda p, dim, input_dim: JointLSTM(p.hidden[0], p.layers, p.mixtures, p.lookback),
+    "frame_lstm": lambda p, dim, input_dim: FrameLSTM(input_dim, dim, p.hidden[0], p.layers, p.mixtures),
+    "window_mlp": lambda p, dim, input_dim: WindowMLP(dim, p.lookback, p.hidden),
+    "frame_ae": lambda p, dim, input_dim: FrameAE(dim, p.hidden, p.latent),
+}
+
+
 def build_model(preset: Preset, dim: int, input_dim: int) -> GeneratorModel:
     """The network for ``preset`` with MDN dimension ``dim`` and ``input_dim`` features per step."""
-    if preset.kind == "joint_lstm":
-        return JointLSTM(preset.hidden[0], preset.layers, preset.mixtures, preset.lookback)
-    if preset.kind == "frame_lstm":
-        return FrameLSTM(input_dim, dim, preset.hidden[0], preset.layers, preset.mixtures)
-    if preset.kind == "window_mlp":
-        return WindowMLP(dim, preset.lookback, preset.hidden)
-    return FrameAE(dim, preset.hidden, preset.latent)
+    return BUILDERS[preset.spec.name](preset, dim, input_dim)
 
 
 def count_parameters(model: nn.Module) -> dict[str, int]:

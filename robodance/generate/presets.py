@@ -4,7 +4,10 @@ A preset fixes the architecture, the data representation and the training recipe
 field by field, in every checkpoint and in every exported ONNX model (``model_args``), so that a
 model is rebuilt from its file alone (the nanoGPT ``GPTConfig`` idea).
 
-Kinds (how a model sees the dance):
+Kinds (how a model sees the dance) are a registry, :data:`KINDS`: one :class:`ModelKind` per kind
+says what the data, runtime and training code need to know about it, and the modules that differ
+by kind look their part up by the kind's name (``model.BUILDERS``, ``train.BATCHERS``,
+``runtime.Generator._ROLLOUTS``; CONTRIBUTING.md says how to add one):
 
 * ``joint_lstm`` (paper): the stream of joint steps ``(x, y, c)``, 18 per frame, min-max scaled to
   [0, 1] per channel. A window of ``lookback`` steps predicts the next step with an MDN. This is the
@@ -19,14 +22,81 @@ Kinds (how a model sees the dance):
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any, Final, Literal
 
 from robodance.errors import ModelError, UsageError
 
-__all__ = ["PRESETS", "Kind", "Preset", "get_preset", "preset_from_dict"]
+__all__ = ["KINDS", "PRESETS", "Kind", "ModelKind", "Preset", "get_preset", "kind_of", "preset_from_dict"]
 
 Kind = Literal["joint_lstm", "frame_lstm", "window_mlp", "frame_ae"]
+
+#: Keypoints per frame of the joint-step stream (COCO-18; robodance.pose.skeleton.NUM_KEYPOINTS).
+_JOINTS_PER_FRAME: Final[int] = 18
+
+
+@dataclass(frozen=True)
+class ModelKind:
+    """What the rest of the generator needs to know about one kind of model.
+
+    Attributes:
+        name: The kind's name, as presets, checkpoints and ONNX metadata store it.
+        summary: One line: how the model sees the dance.
+        joint_steps: The model steps through joints, 18 steps ``(x, y, c)`` per frame of all
+            COCO-18 keypoints (the paper's representation); otherwise it sees frames of the
+            modelled upper-body joints, ``(x, y)`` each.
+        windowed: Each prediction sees the last ``lookback`` steps (a prime must fill them).
+        recurrent: An LSTM over frames, trained on chunks of ``chunk`` frames and run with its
+            state carried along; its inputs are standardised positions and velocities (and the
+            beat phase when conditioned), and it predicts the next velocity (and the position
+            when anchored). The other frame kinds are min-max scaled, as in the paper.
+        single_thread: Train on one CPU thread unless told otherwise (a small-batch model,
+            where more threads only add synchronisation).
+    """
+
+    name: Kind
+    summary: str
+    joint_steps: bool = False
+    windowed: bool = False
+    recurrent: bool = False
+    single_thread: bool = False
+
+    @property
+    def frame_window(self) -> bool:
+        """A window of ``lookback`` frames (not joint steps): a prime must be that long."""
+        return self.windowed and not self.joint_steps
+
+    def min_frames(self, preset: Preset) -> int:
+        """The fewest frames (at the preset's fps) a sequence needs to give one training example."""
+        if self.joint_steps:
+            return math.ceil((preset.lookback + 1) / _JOINTS_PER_FRAME)
+        if self.windowed:
+            return preset.lookback + 1
+        if self.recurrent:
+            return preset.chunk + 1
+        return 1
+
+
+KINDS: Final[dict[str, ModelKind]] = {
+    k.name: k
+    for k in (
+        ModelKind("joint_lstm", "LSTM-MDN over the stream of joint steps (the paper's model)",
+                  joint_steps=True, windowed=True, single_thread=True),
+        ModelKind("frame_lstm", "LSTM-MDN over frames: positions and velocities in, next velocity out",
+                  recurrent=True),
+        ModelKind("window_mlp", "MLP from the last lookback frames to the next frame", windowed=True),
+        ModelKind("frame_ae", "dense autoencoder of single frames; generation walks its latent space"),
+    )
+}  # fmt: skip
+
+
+def kind_of(name: str) -> ModelKind:
+    """The registered kind called ``name``; :class:`ModelError` listing the known kinds otherwise."""
+    try:
+        return KINDS[name]
+    except KeyError:
+        raise ModelError(f"unknown model kind {name!r}; known: {', '.join(KINDS)}") from None
 
 
 @dataclass(frozen=True)
@@ -81,6 +151,11 @@ class Preset:
     def replace(self, **changes: Any) -> Preset:
         """A copy with some fields changed."""
         return dataclasses.replace(self, **changes)
+
+    @property
+    def spec(self) -> ModelKind:
+        """The registry entry of :attr:`kind`."""
+        return kind_of(self.kind)
 
 
 PRESETS: Final[dict[str, Preset]] = {
@@ -164,6 +239,8 @@ def preset_from_dict(d: dict[str, Any]) -> Preset:
     try:
         kw = dict(d)
         kw["hidden"] = tuple(int(h) for h in kw.get("hidden", (128,)))
-        return Preset(**kw)
+        preset = Preset(**kw)
     except TypeError as e:
         raise ModelError(f"invalid model arguments: {e}") from e
+    kind_of(preset.kind)  # a kind this robodance does not know: say so here, not deep in a module
+    return preset

@@ -15,10 +15,10 @@ import base64
 import json
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final
+from typing import Any, ClassVar, Final
 
 import numpy as np
 import numpy.typing as npt
@@ -130,6 +130,20 @@ def _read_meta(path: Path, meta: dict[str, str]) -> ModelInfo:
     return ModelInfo(path, preset, codec, fps, io, primes, prime_beats, training)
 
 
+@dataclass(frozen=True)
+class _Rollout:
+    """What :meth:`Generator.generate` asks a kind's roll-out for."""
+
+    raw_prime: F32  # (P, D) raw prime features (joint steps: (P*18, 3))
+    prime_beats: F64  # (P,) beat positions of the prime
+    beat_arr: F64  # (n,) beat positions of the frames to make
+    n: int  # frames to make
+    rng: np.random.Generator
+    temperature: float
+    sigma_scale: float
+    held: tuple[npt.NDArray[np.intp], F64] | None = None  # feature columns held fixed, and their values
+
+
 class Generator:
     """A loaded generator model. Use :meth:`load`; then :meth:`generate`."""
 
@@ -215,7 +229,7 @@ class Generator:
                 else np.arange(seq.num_frames) * codec.bpm / 60.0 / self.fps
             )
             desc = str(prime.metadata.get("path", "sequence"))
-        need = self.preset.lookback if self.preset.kind == "window_mlp" else 1
+        need = self.preset.lookback if self.preset.spec.frame_window else 1
         if seq.num_frames < need:
             raise UsageError(
                 f"prime has {seq.num_frames} frames at {self.fps:g} fps; the {self.preset.name!r} model needs {need}"
@@ -223,7 +237,7 @@ class Generator:
         fallback = np.stack([self.info.primes[..., j, :2].mean(axis=(0, 1)) for j in codec.joints]).astype(
             np.float32
         )
-        raw = codec.positions(seq, fallback if codec.kind != "joint_lstm" else None)
+        raw = codec.positions(seq, None if codec.spec.joint_steps else fallback)
         return raw, beats, desc
 
     def generate(
@@ -278,25 +292,15 @@ class Generator:
                 raise UsageError(
                     f"beats must be {n} finite beat positions (one per frame), got shape {beat_arr.shape}"
                 )
-        kind = self.codec.kind
         held = self._held_dims(hold, raw_prime)
-        clipped = 0
-        if kind == "frame_lstm":
-            raw, clipped = self._roll_frame_lstm(
-                raw_prime, prime_beats, beat_arr, n, rng, temperature, sigma_scale, held
-            )
-        elif kind == "joint_lstm":
-            raw = self._roll_window(
-                raw_prime[-self.preset.lookback :], n * NUM_KEYPOINTS, rng, temperature, sigma_scale
-            )
-        elif kind == "window_mlp":
-            raw = self._roll_window(raw_prime[-self.preset.lookback :], n, rng, temperature, sigma_scale)
-        else:
-            raw = self._roll_ae(raw_prime[-1], n, rng, temperature, sigma_scale)
-        if held is not None and kind != "frame_lstm":
+        rollout = self._ROLLOUTS[self.codec.spec.name]
+        raw, clipped = rollout(
+            self, _Rollout(raw_prime, prime_beats, beat_arr, n, rng, temperature, sigma_scale, held)
+        )
+        if held is not None and not self.codec.spec.recurrent:  # the frame LSTM was fed them
             raw = raw.copy()
             dims, values = held
-            if kind == "joint_lstm":
+            if self.codec.spec.joint_steps:
                 steps = raw.reshape(n, NUM_KEYPOINTS, 3)
                 steps[:, dims, :] = values.astype(np.float32)
             else:
@@ -319,17 +323,10 @@ class Generator:
             meta["hold"] = [KEYPOINT_NAMES[j] for j in hold]
         return PoseSequence(keypoints=kp, fps=self.fps, frame="normalized", labels=labels, metadata=meta)
 
-    def _roll_frame_lstm(
-        self,
-        raw_prime: F32,
-        prime_beats: F64,
-        beat_arr: F64,
-        n: int,
-        rng: np.random.Generator,
-        temperature: float,
-        sigma_scale: float,
-        held: tuple[npt.NDArray[np.intp], F64] | None = None,
-    ) -> tuple[F32, int]:
+    def _roll_frame_lstm(self, r: _Rollout) -> tuple[F32, int]:
+        """The frame LSTM's ``r.n`` frames, its state warmed up on the prime: (frames, clipped frames)."""
+        raw_prime, prime_beats, beat_arr, n = r.raw_prime, r.prime_beats, r.beat_arr, r.n
+        rng, temperature, sigma_scale, held = r.rng, r.temperature, r.sigma_scale, r.held
         codec = self.codec
         assert codec.vel_scale is not None
         d, md, nmix = codec.dim, codec.mdn_dim, self.preset.mixtures
@@ -383,7 +380,7 @@ class Generator:
         for j in hold:
             if not (isinstance(j, int | np.integer) and 0 <= j < NUM_KEYPOINTS):
                 raise UsageError(f"hold: {j!r} is not a COCO-18 keypoint index (0-{NUM_KEYPOINTS - 1})")
-        if self.codec.kind == "joint_lstm":
+        if self.codec.spec.joint_steps:
             rows = np.array(sorted(set(hold)), dtype=np.intp)
             last = raw_prime[-NUM_KEYPOINTS:].astype(np.float64)
             return rows, last[rows]
@@ -398,6 +395,16 @@ class Generator:
             return None
         dims = np.array(cols, dtype=np.intp)
         return dims, raw_prime[-1, dims].astype(np.float64)
+
+    def _roll_last_window(self, r: _Rollout) -> tuple[F32, int]:
+        """A window model's ``r.n`` frames (joint steps: 18 steps a frame) from the prime's last window."""
+        steps = r.n * NUM_KEYPOINTS if self.codec.spec.joint_steps else r.n
+        window = r.raw_prime[-self.preset.lookback :]
+        return self._roll_window(window, steps, r.rng, r.temperature, r.sigma_scale), 0
+
+    def _roll_latent(self, r: _Rollout) -> tuple[F32, int]:
+        """The autoencoder's ``r.n`` frames, walking its latent space from the prime's last frame."""
+        return self._roll_ae(r.raw_prime[-1], r.n, r.rng, r.temperature, r.sigma_scale), 0
 
     def _roll_window(
         self, window_raw: F32, n: int, rng: np.random.Generator, temperature: float, sigma_scale: float
@@ -435,6 +442,14 @@ class Generator:
             x = y[None].astype(np.float32)
         return codec.decode(out)
 
+    #: Kind name -> how its ONNX step is run to generate ``n`` frames: ``(raw, clipped frames)``.
+    _ROLLOUTS: ClassVar[dict[str, Callable[[Generator, _Rollout], tuple[F32, int]]]] = {
+        "frame_lstm": _roll_frame_lstm,
+        "joint_lstm": _roll_last_window,
+        "window_mlp": _roll_last_window,
+        "frame_ae": _roll_latent,
+    }
+
     # -- teacher-forced prediction (the paper's "accuracy") -----------------------------------------
     def predict_next(self, seq: PoseSequence) -> tuple[F32, npt.NDArray[np.bool_]]:
         """One-step-ahead predictions on a real sequence, fed the true past (teacher forcing).
@@ -448,7 +463,8 @@ class Generator:
         d, md, nmix = codec.dim, codec.mdn_dim, self.preset.mixtures
         t_len = s.num_frames
         valid = np.zeros(t_len, bool)
-        if codec.kind == "joint_lstm":
+        spec = codec.spec
+        if spec.joint_steps:
             steps = codec.encode(codec.positions(s))  # (T*18, 3)
             lb = self.preset.lookback
             pred = np.zeros_like(steps)
@@ -460,10 +476,10 @@ class Generator:
             kp = codec.to_keypoints(codec.decode(pred))
             valid[1:] = True
             return kp, valid
-        fallback = codec.offset.reshape(-1, 2) if codec.kind == "frame_lstm" else None
+        fallback = codec.offset.reshape(-1, 2) if spec.recurrent else None
         raw = codec.positions(s, fallback)
         pred = raw.copy()
-        if codec.kind == "frame_lstm":
+        if spec.recurrent:
             assert codec.vel_scale is not None
             b = s.labels.get("beat")
             beats = b.astype(np.float64) if b is not None else np.arange(t_len) * codec.bpm / 60.0 / self.fps
@@ -477,7 +493,7 @@ class Generator:
                     nxt = (1.0 - codec.anchor) * nxt + codec.anchor * codec.decode(y[d:])
                 pred[t + 1] = nxt
             valid[1:] = True
-        elif codec.kind == "window_mlp":
+        elif spec.windowed:
             z = codec.encode(raw)
             lb = self.preset.lookback
             for t in range(lb, t_len):

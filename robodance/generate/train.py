@@ -42,15 +42,16 @@ from torch import Tensor, nn
 
 from robodance import __version__
 from robodance.errors import ModelError, UsageError
-from robodance.generate.data import Codec, TrainingSet, load_sequences, prepare
+from robodance.generate.data import Codec, TrainingSet, prepare, sequences_of
 from robodance.generate.model import FrameAE, GeneratorModel, build_model, count_parameters
-from robodance.generate.presets import Preset, get_preset, preset_from_dict
+from robodance.generate.presets import Preset, get_preset, kind_of, preset_from_dict
 from robodance.io import PathLike, atomic_output, check_version, write_text
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import KEYPOINT_NAMES
 from robodance.progress import progress
 
 __all__ = [
+    "BATCHERS",
     "CHECKPOINT",
     "CHECKPOINT_FORMAT",
     "Batches",
@@ -88,40 +89,17 @@ class Batches:
     @classmethod
     def build(cls, preset: Preset, ts: TrainingSet) -> Batches:
         data = torch.from_numpy(np.concatenate(ts.arrays, axis=0))
-        offsets = np.cumsum([0] + [len(a) for a in ts.arrays])
-        starts: list[npt.NDArray[np.int64]] = []
-        targets = None
-        if preset.kind == "joint_lstm":
-            length = preset.lookback
-            for i, a in enumerate(ts.arrays):
-                starts.append(offsets[i] + np.arange(len(a) - length, dtype=np.int64))
-            # The paper's epoch: one window per frame (498 frames gave "498/498" steps), here at a
-            # random position in the joint stream so that every joint is a target in turn.
-            per_epoch = ts.frames
-        elif preset.kind == "frame_lstm":
-            length = preset.chunk
-            targets = torch.from_numpy(np.concatenate(ts.targets, axis=0))
-            for i, a in enumerate(ts.arrays):
-                starts.append(offsets[i] + np.arange(len(a) - length, dtype=np.int64))
-            per_epoch = math.ceil(ts.frames / length)
-        elif preset.kind == "window_mlp":
-            length = preset.lookback
-            for i, a in enumerate(ts.arrays):
-                starts.append(offsets[i] + np.arange(len(a) - length, dtype=np.int64))
-            per_epoch = -1
-        else:
-            length = 1
-            starts = [np.arange(len(data), dtype=np.int64)]
-            per_epoch = -1
-        all_starts = np.concatenate(starts)
+        cut = BATCHERS[preset.spec.name](preset, ts)
+        all_starts = np.concatenate(cut.starts)
+        per_epoch = cut.per_epoch
         if per_epoch < 0 or per_epoch > len(all_starts):
             per_epoch = len(all_starts)
         return cls(
             kind=preset.kind,
             data=data,
-            targets=targets,
+            targets=cut.targets,
             starts=all_starts,
-            length=length,
+            length=cut.length,
             per_epoch=per_epoch,
             batch_size=preset.batch_size,
         )
@@ -146,13 +124,59 @@ class Batches:
             yield {k2: v[lo:hi] for k2, v in batch.items()}
 
     def _gather(self, s: Tensor) -> dict[str, Tensor]:
-        if self.kind == "frame_ae":
+        spec = kind_of(self.kind)
+        if not (spec.windowed or spec.recurrent):  # single frames
             return {"x": self.data[s]}
         idx = s[:, None] + torch.arange(self.length)[None, :]
-        if self.kind == "frame_lstm":
+        if spec.recurrent:  # a chunk, with the targets of each of its steps
             assert self.targets is not None
             return {"x": self.data[idx], "y": self.targets[idx + 1]}
-        return {"x": self.data[idx], "y": self.data[s + self.length]}
+        return {"x": self.data[idx], "y": self.data[s + self.length]}  # a window and what follows it
+
+
+@dataclass(frozen=True)
+class _Cut:
+    """How one kind cuts a training set into examples (see :data:`BATCHERS`)."""
+
+    length: int  # window or chunk length (1 for frames)
+    starts: list[npt.NDArray[np.int64]]  # per sequence, the example starts into the concatenated rows
+    per_epoch: int  # examples drawn per epoch; -1: all of them
+    targets: Tensor | None = None  # concatenated targets, for kinds that have their own
+
+
+def _window_starts(ts: TrainingSet, length: int) -> list[npt.NDArray[np.int64]]:
+    """Every start of a ``length``-step window (with one step after it) inside one sequence."""
+    offsets = np.cumsum([0] + [len(a) for a in ts.arrays])
+    return [offsets[i] + np.arange(len(a) - length, dtype=np.int64) for i, a in enumerate(ts.arrays)]
+
+
+def _cut_joint_steps(p: Preset, ts: TrainingSet) -> _Cut:
+    # The paper's epoch: one window per frame (498 frames gave "498/498" steps), here at a
+    # random position in the joint stream so that every joint is a target in turn.
+    return _Cut(p.lookback, _window_starts(ts, p.lookback), ts.frames)
+
+
+def _cut_chunks(p: Preset, ts: TrainingSet) -> _Cut:
+    targets = torch.from_numpy(np.concatenate(ts.targets, axis=0))
+    return _Cut(p.chunk, _window_starts(ts, p.chunk), math.ceil(ts.frames / p.chunk), targets)
+
+
+def _cut_windows(p: Preset, ts: TrainingSet) -> _Cut:
+    return _Cut(p.lookback, _window_starts(ts, p.lookback), -1)
+
+
+def _cut_frames(p: Preset, ts: TrainingSet) -> _Cut:
+    rows = sum(len(a) for a in ts.arrays)
+    return _Cut(1, [np.arange(rows, dtype=np.int64)], -1)
+
+
+#: Kind name -> how a training set of that kind is cut into examples.
+BATCHERS: Final[dict[str, Callable[[Preset, TrainingSet], _Cut]]] = {
+    "joint_lstm": _cut_joint_steps,
+    "frame_lstm": _cut_chunks,
+    "window_mlp": _cut_windows,
+    "frame_ae": _cut_frames,
+}
 
 
 # -- checkpoints ------------------------------------------------------------------------------------
@@ -312,61 +336,18 @@ def train(
     info = log.info if rank == 0 else log.debug  # progress only from rank 0 under torchrun
     run = Path(out)
     ck_path = run / CHECKPOINT
-    resumed: dict[str, Any] | None = None
-    if resume:
-        resumed = load_checkpoint(run)
-        saved = preset_from_dict(resumed["preset"])
-        if isinstance(preset, str):
-            if preset != saved.name:
-                raise UsageError(f"{run}: the run was trained with preset {saved.name!r}, not {preset!r}")
-        elif preset != saved:
-            raise UsageError(f"{run}: the run was trained with preset {saved.name!r} and other settings")
-        p = saved
-        seed = int(resumed["seed"])
-    else:
-        p = get_preset(preset) if isinstance(preset, str) else preset
-        if ck_path.exists():
-            raise UsageError(
-                f"{run}: already holds a checkpoint; pass --resume to continue it or choose another --out"
-            )
-    if seed < 0:
-        raise UsageError(f"seed must be a whole number >= 0, got {seed}")
-    total_epochs = int(epochs if epochs is not None else (resumed["epochs"] if resumed else p.epochs))
-    if total_epochs < 1:
-        raise UsageError(f"epochs must be >= 1, got {total_epochs}")
-    # The schedule's length is fixed by the run's first call; older checkpoints lack the key and
-    # their "epochs" is the length they were scheduled for.
-    schedule = int(resumed.get("schedule_epochs", resumed["epochs"])) if resumed else total_epochs
-    if p.batch_size % world:
-        raise UsageError(
-            f"batch size {p.batch_size} of preset {p.name!r} does not split over {world} processes"
-        )
-
+    p, seed, resumed = _start_or_resume(preset, run, seed, resume)
+    total_epochs, schedule = _epochs(p, resumed, epochs, world)
     dev = _resolve_device(device)
-    if threads is None and p.kind == "joint_lstm":
+    if threads is None and p.spec.single_thread:
         threads = 1
     if threads is not None:
         torch.set_num_threads(threads)
     torch.use_deterministic_algorithms(True, warn_only=dev.type == "cuda")
-
-    if isinstance(data, str | os.PathLike):
-        source = source or str(data)
-        seqs = load_sequences(data)
-    else:
-        seqs = list(data)
-        source = source or "sequences"
-    ts = prepare(p, seqs, source=source)
-    if resumed is not None and resumed["data"]["fingerprint"] != ts.fingerprint:
-        raise UsageError(f"{run}: was trained on other data than {source}; resume needs the same data")
+    ts, source = _training_set(p, data, source, run, resumed)
     batches = Batches.build(p, ts)
 
-    if world > 1 and not torch.distributed.is_initialized():
-        backend = "nccl" if dev.type == "cuda" else "gloo"
-        torch.distributed.init_process_group(backend=backend)
-        if dev.type == "cuda":
-            dev = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
-    if world > 1:
-        info("distributed: %d processes, %s backend", world, torch.distributed.get_backend())
+    dev = _init_distributed(dev, world, info)
     torch.manual_seed(seed)
     model = build_model(p, ts.codec.mdn_dim, ts.codec.input_dim)
     model = model.to(dev)
@@ -409,24 +390,7 @@ def train(
             lr = _lr_at(p, epoch, schedule)
             for g in optim.param_groups:
                 g["lr"] = lr
-            model.train()
-            total, n = 0.0, 0
-            for batch in batches.epoch(seed, epoch, rank=rank, world=world):
-                batch = {k: v.to(dev) for k, v in batch.items()}
-                loss = wrapped(batch)
-                optim.zero_grad(set_to_none=True)
-                loss.backward()
-                if p.clip > 0:
-                    nn.utils.clip_grad_norm_(model.parameters(), p.clip)
-                optim.step()
-                total += float(loss.detach())
-                n += 1
-                next(bar, None)
-            mean_loss = total / max(n, 1)
-            if world > 1:
-                t = torch.tensor([mean_loss], device=dev)
-                torch.distributed.all_reduce(t)
-                mean_loss = float(t) / world
+            mean_loss = _train_epoch(wrapped, model, optim, batches, p, seed, epoch, rank, world, dev, bar)
             if not math.isfinite(mean_loss):
                 raise ModelError(
                     f"training diverged at epoch {epoch + 1} (loss {mean_loss}); lower the learning rate"
@@ -439,35 +403,8 @@ def train(
             history.append({"epoch": epoch + 1, "loss": mean_loss, "lr": lr, "seconds": secs})
             info("epoch %d/%d: loss %.4f (%.1f s)", epoch + 1, total_epochs, mean_loss, secs)
             if rank == 0:
-                ck = {
-                    "format": CHECKPOINT_FORMAT,
-                    "version": CHECKPOINT_VERSION,
-                    "robodance_version": __version__,
-                    "torch_version": torch.__version__,
-                    "preset": p.to_dict(),
-                    "codec": ts.codec.to_dict(),
-                    "fps": p.fps,
-                    "skeleton": SKELETON,
-                    "keypoint_names": list(KEYPOINT_NAMES),
-                    "parameters": counts,
-                    "model_state": {k: v.detach().cpu() for k, v in model.state_dict().items()},
-                    "optimizer_state": optim.state_dict(),
-                    "epoch": epoch + 1,
-                    "epochs": total_epochs,
-                    "schedule_epochs": schedule,
-                    "seed": seed,
-                    "history": history,
-                    "rng": {"torch": torch.get_rng_state()},
-                    "primes": ts.primes,
-                    "prime_beats": ts.prime_beats,
-                    "data": {
-                        "source": source,
-                        "frames": ts.frames,
-                        "sequences": len(ts.arrays),
-                        "fingerprint": ts.fingerprint,
-                    },
-                    "threads": torch.get_num_threads(),
-                }
+                ck = _checkpoint(p, ts, model, optim, counts, history, source,
+                                 epoch=epoch + 1, epochs=total_epochs, schedule=schedule, seed=seed)  # fmt: skip
                 _save_checkpoint(ck_path, ck)
                 n_saved = len(history)
                 now = time.monotonic()
@@ -486,3 +423,152 @@ def train(
                         held if n_saved else "no epoch finished, nothing saved")  # fmt: skip
         raise
     return ck_path
+
+
+def _start_or_resume(
+    preset: Preset | str, run: Path, seed: int, resume: bool
+) -> tuple[Preset, int, dict[str, Any] | None]:
+    """The preset and seed of the run, and its checkpoint when it is resumed (checked against ``preset``)."""
+    resumed: dict[str, Any] | None = None
+    if resume:
+        resumed = load_checkpoint(run)
+        saved = preset_from_dict(resumed["preset"])
+        if isinstance(preset, str):
+            if preset != saved.name:
+                raise UsageError(f"{run}: the run was trained with preset {saved.name!r}, not {preset!r}")
+        elif preset != saved:
+            raise UsageError(f"{run}: the run was trained with preset {saved.name!r} and other settings")
+        p = saved
+        seed = int(resumed["seed"])
+    else:
+        p = get_preset(preset) if isinstance(preset, str) else preset
+        if (run / CHECKPOINT).exists():
+            raise UsageError(
+                f"{run}: already holds a checkpoint; pass --resume to continue it or choose another --out"
+            )
+    if seed < 0:
+        raise UsageError(f"seed must be a whole number >= 0, got {seed}")
+    return p, seed, resumed
+
+
+def _epochs(p: Preset, resumed: dict[str, Any] | None, epochs: int | None, world: int) -> tuple[int, int]:
+    """``(total epochs, length of the learning-rate schedule)``; checks the batch splits over ``world``."""
+    total_epochs = int(epochs if epochs is not None else (resumed["epochs"] if resumed else p.epochs))
+    if total_epochs < 1:
+        raise UsageError(f"epochs must be >= 1, got {total_epochs}")
+    # The schedule's length is fixed by the run's first call; older checkpoints lack the key and
+    # their "epochs" is the length they were scheduled for.
+    schedule = int(resumed.get("schedule_epochs", resumed["epochs"])) if resumed else total_epochs
+    if p.batch_size % world:
+        raise UsageError(
+            f"batch size {p.batch_size} of preset {p.name!r} does not split over {world} processes"
+        )
+    return total_epochs, schedule
+
+
+def _training_set(
+    p: Preset,
+    data: PathLike | Sequence[PoseSequence],
+    source: str | None,
+    run: Path,
+    resumed: dict[str, Any] | None,
+) -> tuple[TrainingSet, str]:
+    """Load and prepare the data (a resumed run must get the data it was trained on)."""
+    seqs, source = sequences_of(data, source)
+    ts = prepare(p, seqs, source=source)
+    if resumed is not None and resumed["data"]["fingerprint"] != ts.fingerprint:
+        raise UsageError(f"{run}: was trained on other data than {source}; resume needs the same data")
+    return ts, source
+
+
+def _init_distributed(dev: torch.device, world: int, info: Callable[..., None]) -> torch.device:
+    """Join the process group under torchrun (NCCL on CUDA, else gloo); this rank's device."""
+    if world > 1 and not torch.distributed.is_initialized():
+        backend = "nccl" if dev.type == "cuda" else "gloo"
+        torch.distributed.init_process_group(backend=backend)
+        if dev.type == "cuda":
+            dev = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+    if world > 1:
+        info("distributed: %d processes, %s backend", world, torch.distributed.get_backend())
+    return dev
+
+
+def _train_epoch(
+    wrapped: nn.Module,
+    model: GeneratorModel,
+    optim: torch.optim.Optimizer,
+    batches: Batches,
+    p: Preset,
+    seed: int,
+    epoch: int,
+    rank: int,
+    world: int,
+    dev: torch.device,
+    bar: Iterator[Any],
+) -> float:
+    """One epoch of this rank's batches; the mean loss over every rank."""
+    model.train()
+    total, n = 0.0, 0
+    for batch in batches.epoch(seed, epoch, rank=rank, world=world):
+        batch = {k: v.to(dev) for k, v in batch.items()}
+        loss = wrapped(batch)
+        optim.zero_grad(set_to_none=True)
+        loss.backward()
+        if p.clip > 0:
+            nn.utils.clip_grad_norm_(model.parameters(), p.clip)
+        optim.step()
+        total += float(loss.detach())
+        n += 1
+        next(bar, None)
+    mean_loss = total / max(n, 1)
+    if world > 1:
+        t = torch.tensor([mean_loss], device=dev)
+        torch.distributed.all_reduce(t)
+        mean_loss = float(t) / world
+    return mean_loss
+
+
+def _checkpoint(
+    p: Preset,
+    ts: TrainingSet,
+    model: GeneratorModel,
+    optim: torch.optim.Optimizer,
+    counts: dict[str, int],
+    history: list[dict[str, float]],
+    source: str,
+    *,
+    epoch: int,
+    epochs: int,
+    schedule: int,
+    seed: int,
+) -> dict[str, Any]:
+    """Everything a run needs to resume, export or be described, after ``epoch`` epochs."""
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "version": CHECKPOINT_VERSION,
+        "robodance_version": __version__,
+        "torch_version": torch.__version__,
+        "preset": p.to_dict(),
+        "codec": ts.codec.to_dict(),
+        "fps": p.fps,
+        "skeleton": SKELETON,
+        "keypoint_names": list(KEYPOINT_NAMES),
+        "parameters": counts,
+        "model_state": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        "optimizer_state": optim.state_dict(),
+        "epoch": epoch,
+        "epochs": epochs,
+        "schedule_epochs": schedule,
+        "seed": seed,
+        "history": history,
+        "rng": {"torch": torch.get_rng_state()},
+        "primes": ts.primes,
+        "prime_beats": ts.prime_beats,
+        "data": {
+            "source": source,
+            "frames": ts.frames,
+            "sequences": len(ts.arrays),
+            "fingerprint": ts.fingerprint,
+        },
+        "threads": torch.get_num_threads(),
+    }
