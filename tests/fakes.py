@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-from types import TracebackType
-
 import numpy as np
 
-from robodance.backends.base import JointState
+from robodance.backends.base import Connects, JointState
 from robodance.errors import BusError
 from robodance.robot.config import RobotConfig, StopPolicy
 
 
-class FakeBackend:
+class FakeBackend(Connects):
     """Joints follow commands with time constant ``tau`` s. Records everything sent."""
 
     realtime = False
@@ -66,12 +64,3 @@ class FakeBackend:
         self.closed = True
         if self.stopped is None:
             self.stop("relax")
-
-    def __enter__(self) -> FakeBackend:
-        self.connect()
-        return self
-
-    def __exit__(
-        self, t: type[BaseException] | None, e: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()

@@ -19,14 +19,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from types import TracebackType
-from typing import Protocol, runtime_checkable
+from typing import Protocol, Self, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
 
 from robodance.robot.config import StopPolicy
 
-__all__ = ["Backend", "JointState"]
+__all__ = ["Backend", "Connects", "JointState"]
 
 F64 = npt.NDArray[np.float64]
 
@@ -100,3 +100,23 @@ class Backend(Protocol):
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None: ...
+
+
+class Connects:
+    """The context-manager half of :class:`Backend`, for a backend to inherit: ``with`` connects
+    and always closes (``close()`` applies the stop policy when the loop did not stop)."""
+
+    def connect(self) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self) -> Self:
+        self.connect()
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()

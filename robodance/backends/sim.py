@@ -21,13 +21,12 @@ import dataclasses
 import logging
 import math
 from pathlib import Path
-from types import TracebackType
 from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
-from robodance.backends.base import JointState
+from robodance.backends.base import Connects, JointState
 from robodance.errors import PlayFailed, UsageError
 from robodance.io import PathLike
 from robodance.robot.config import RobotConfig, StopPolicy
@@ -44,7 +43,7 @@ log = logging.getLogger(__name__)
 F64 = npt.NDArray[np.float64]
 
 
-class SimBackend:
+class SimBackend(Connects):
     """A robot simulated in MuJoCo.
 
     Args:
@@ -207,15 +206,6 @@ class SimBackend:
                 self.stop(self.robot.stop_policy)
         finally:
             self._closed = True
-
-    def __enter__(self) -> SimBackend:
-        self.connect()
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
 
     # -- helpers -----------------------------------------------------------------------------
 

@@ -20,7 +20,7 @@ PLAY_FUNCS = {
     REPO / "robodance" / "cli" / "play.py": {"_play_port"},
     REPO / "robodance" / "session.py": {"port_outputs", "play_on_port", "_play_on_port", "_save_telemetry"},
 }
-ERRORS = {"BusError", "UsageError", "ConfigError", "InfeasibleError", "OutputError"}
+ERRORS = {"BusError", "PortLost", "UsageError", "ConfigError", "InfeasibleError", "OutputError"}
 
 
 def _norm(text: str) -> str:

@@ -26,12 +26,11 @@ from __future__ import annotations
 
 import logging
 import math
-from types import TracebackType
 
 import numpy as np
 import numpy.typing as npt
 
-from robodance.backends.base import JointState
+from robodance.backends.base import Connects, JointState
 from robodance.backends.dynamixel.bus import DxlBus, ReadResult
 from robodance.backends.dynamixel.common import format_ids, latency_timer, no_servo_answered
 from robodance.backends.dynamixel.group import ServoGroup, decode
@@ -56,7 +55,7 @@ _GROUP_REGS = (
 )  # fmt: skip
 
 
-class DynamixelBackend:
+class DynamixelBackend(Connects):
     """Dynamixel servos of ``robot`` on serial port ``port``. See the module docstring.
 
     Args:
@@ -468,12 +467,3 @@ class DynamixelBackend:
         finally:
             self._armed = False
             self.bus.close()
-
-    def __enter__(self) -> DynamixelBackend:
-        self.connect()
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()

@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -30,33 +29,24 @@ F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 #: Joint indices (positions in the robot's joint order) a conversion applies to; None: all.
 Joints = Sequence[int] | None
+FloatOrArray = float | F64
 
 
-@overload
-def rad_to_ticks(angle: float, zero_offset: float, direction: float, resolution: float) -> float: ...
-@overload
-def rad_to_ticks(
-    angle: F64, zero_offset: F64 | float, direction: F64 | float, resolution: F64 | float
-) -> F64: ...
-def rad_to_ticks(angle: Any, zero_offset: Any, direction: Any, resolution: Any) -> Any:
+def rad_to_ticks(angle: FloatOrArray, zero_offset: FloatOrArray, direction: FloatOrArray,
+                 resolution: FloatOrArray) -> FloatOrArray:  # fmt: skip
     """Joint angle in rad -> servo position in ticks (not rounded); scalars or arrays that broadcast."""
     return zero_offset + direction * angle * resolution / (2 * math.pi)
 
 
-@overload
-def ticks_to_rad(ticks: float, zero_offset: float, direction: float, resolution: float) -> float: ...
-@overload
-def ticks_to_rad(
-    ticks: F64, zero_offset: F64 | float, direction: F64 | float, resolution: F64 | float
-) -> F64: ...
-def ticks_to_rad(ticks: Any, zero_offset: Any, direction: Any, resolution: Any) -> Any:
+def ticks_to_rad(ticks: FloatOrArray, zero_offset: FloatOrArray, direction: FloatOrArray,
+                 resolution: FloatOrArray) -> FloatOrArray:  # fmt: skip
     """Servo position in ticks -> joint angle in rad; scalars or arrays that broadcast."""
     return direction * (ticks - zero_offset) * 2 * math.pi / resolution
 
 
 def zero_offset_for(ticks: float, angle: float, direction: int, resolution: int) -> int:
     """The ``zero_offset`` that makes a servo at ``ticks`` read as ``angle`` rad (rounded to a tick)."""
-    return round(ticks - rad_to_ticks(angle, 0, direction, resolution))
+    return round(ticks - float(rad_to_ticks(angle, 0, direction, resolution)))
 
 
 @dataclass(frozen=True)
