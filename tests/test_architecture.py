@@ -131,18 +131,42 @@ def test_cli_imports_stages_lazily() -> None:
 
 
 def _import_graph() -> dict[str, set[str]]:
-    """robodance module -> the robodance modules it imports (module level or inside functions)."""
+    """robodance module -> the robodance modules it imports (module level or inside functions).
+
+    ``from robodance.pkg import sub`` imports the submodule ``pkg.sub`` when there is one (not
+    ``pkg``'s ``__init__``), ``from robodance.pkg.mod import name`` the module ``pkg.mod``;
+    imports for the type checker only (``if TYPE_CHECKING:``) are left out.
+    """
     graph: dict[str, set[str]] = {}
-    for module, imports in MODULES.items():
-        targets = set()
-        for imp in imports:
-            if not imp.startswith("robodance."):
+    for path in sorted(PKG.rglob("*.py")):
+        rel = path.relative_to(PKG).with_suffix("")
+        module = ".".join(p for p in rel.parts if p != "__init__")
+        targets: set[str] = set()
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        typing_only = {  # imports under `if TYPE_CHECKING:` never run
+            id(n)
+            for block in ast.walk(tree)
+            if isinstance(block, ast.If) and "TYPE_CHECKING" in ast.unparse(block.test)
+            for stmt in block.body
+            for n in ast.walk(stmt)
+        }
+        for node in ast.walk(tree):
+            if id(node) in typing_only:
                 continue
-            target = imp[len("robodance.") :]
-            while target and target not in MODULES:  # `from robodance.x import name`: module x
-                target = target.rpartition(".")[0]
-            if target and target != module:
-                targets.add(target)
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [f"{node.module}.{a.name}" for a in node.names]
+            else:
+                continue
+            for name in names:
+                if not name.startswith("robodance."):
+                    continue
+                target = name[len("robodance.") :]
+                while target and target not in MODULES:  # a name inside a module: that module
+                    target = target.rpartition(".")[0]
+                if target and target != module:
+                    targets.add(target)
         graph[module] = targets
     return graph
 
