@@ -114,6 +114,13 @@ def register(
         "--skeleton", choices=("coco18", "body25"), help="body model (default: from the value count)"
     )
     op.add_argument("--image-size", type=_size, metavar="WxH", help="video frame size (default: inferred)")
+    op.add_argument(
+        "--people",
+        type=_people,
+        metavar="all|N",
+        help="keep every dancer (all) or the N most prominent, each tracked through crossings and "
+        "exits, one pose file each in the -o folder (default: the main dancer only)",
+    )
     bv = imp.add_argument_group("BVH")
     bv.add_argument(
         "--joint-map", help="auto (default), kinect, cmu, daz, genesis, or a .json/.toml map file"
@@ -282,7 +289,7 @@ def cmd_import(args: argparse.Namespace) -> int:
         "size",
         "sides",
     )
-    op_flags = ("skeleton", "image_size")
+    op_flags = ("skeleton", "image_size", "people")
     wrong = [f for f in (op_flags if kind == "bvh" else bvh_flags) if getattr(args, f) is not None]
     if wrong:
         flags = ", ".join("--" + f.replace("_", "-") for f in wrong)
@@ -290,6 +297,8 @@ def cmd_import(args: argparse.Namespace) -> int:
     if args.view is not None and args.yaw is not None:
         raise UsageError("give --view or --yaw, not both")
     out: Path = args.output
+    if args.people is not None:
+        return _import_people(args, items)
     many = len(items) > 1
     if many and out.suffix.lower() == ".npz":
         raise UsageError(f"{args.src}: holds {len(items)} sequences; give -o a folder, not a .npz file")
@@ -334,6 +343,48 @@ def cmd_import(args: argparse.Namespace) -> int:
             save_poses(tmp / f"{name}.npz", seq)
     total = sum(s.num_frames for s in seqs)
     print(f"wrote {len(seqs)} pose files to {out}/ ({total} frames in all)")
+    return 0
+
+
+def _people(text: str) -> int:
+    """``all`` -> 0 (everybody), else a whole number >= 1."""
+    if text.strip().lower() == "all":
+        return 0
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'all' or a whole number >= 1, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected 'all' or a whole number >= 1, got {text!r}")
+    return n
+
+
+def _import_people(args: argparse.Namespace, items: list[Any]) -> int:
+    """``poses import --people``: one pose file per dancer, ``dancer-<rank>.npz`` in a folder."""
+    from robodance.io import atomic_dir, check_output_path
+    from robodance.pose.people import read_openpose_people
+    from robodance.pose.sequence import save_poses
+
+    out: Path = args.output
+    if len(items) > 1:
+        raise UsageError(
+            f"{args.src}: --people reads one OpenPose folder at a time; give it one video's folder"
+        )
+    if out.suffix.lower() == ".npz":
+        raise UsageError(
+            f"{out}: --people writes one pose file per dancer; give -o a folder, not a .npz file"
+        )
+    check_output_path(out, inputs=[args.src], allow_dir=True)
+    seqs = read_openpose_people(
+        args.src, people=args.people or None, skeleton=args.skeleton, image_size=args.image_size, fps=args.fps
+    )
+    with atomic_dir(out, inputs=[args.src]) as tmp:
+        for seq in seqs:
+            save_poses(tmp / f"dancer-{seq.metadata['openpose']['person']['rank']}.npz", seq)
+    for seq in seqs:
+        p = seq.metadata["openpose"]["person"]
+        print(f"dancer-{p['rank']}.npz: seen in {p['frames']} of {seq.num_frames} frames")
+    print(f"wrote {len(seqs)} pose files to {out}/")
     return 0
 
 
