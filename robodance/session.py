@@ -299,7 +299,13 @@ def _play_on_port(chor: Choreography, robot: RobotConfig, opt: PortOptions) -> P
     from robodance.backends.dynamixel.backend import DynamixelBackend
     from robodance.telemetry import Telemetry
 
-    backend = DynamixelBackend(robot, opt.port, baud=opt.baud)
+    backend: Any
+    if robot.bus.protocol == 1.0:  # AX / MX (1.0 firmware) servos: the Protocol 1.0 backend
+        from robodance.backends.dynamixel.backend1 import Dynamixel1Backend
+
+        backend = Dynamixel1Backend(robot, opt.port, baud=opt.baud)
+    else:
+        backend = DynamixelBackend(robot, opt.port, baud=opt.baud)
     tel = Telemetry(robot.joint_names)
     saved = ""
     try:

@@ -27,7 +27,7 @@ def register(
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("file", type=Path, help="choreography (.chor.json)")
+    p.add_argument("file", type=Path, help="choreography (.chor.json) or ensemble (.ensemble.toml)")
     p.add_argument("--robot", help="robot name or config path (default: the choreography's robot)")
     p.add_argument(
         "--checks",
@@ -50,6 +50,12 @@ def run(args: argparse.Namespace) -> int:
     checks = [c.strip() for c in args.checks.split(",") if c.strip()]
     if not checks:
         raise UsageError("--checks must name at least one check")
+    from robodance.cli.ensemble import is_ensemble
+
+    if is_ensemble(args.file):
+        from robodance.cli.ensemble import run_check
+
+        return run_check(args)
     if not args.speed > 0:
         raise UsageError(f"--speed must be > 0, got {args.speed}")
     SPEED.check(args.speed, "--speed")

@@ -12,7 +12,7 @@ import os
 import re
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from robodance.errors import OutputError, RobodanceError, UsageError
 from robodance.limits import baud_arg
@@ -41,6 +41,10 @@ def register(
         help="baud rate to try (repeatable; default: 1000000 and the factory 57600)",
     )  # fmt: skip
     p.add_argument("--all-bauds", action="store_true", help="try every X-series baud rate")
+    p.add_argument(
+        "--protocol", choices=("1", "2", "both"), default="both",
+        help="Dynamixel protocol to ping in (default both: 2.0, then 1.0 one ID at a time)",
+    )  # fmt: skip
     p.add_argument("--ids", metavar="A-B", help="ping only these IDs one by one (e.g. 0-20 or 1,3,5)")
     p.add_argument(
         "--draft-config", type=Path, metavar="OUT.toml",
@@ -110,6 +114,10 @@ def register(
         "--fault", action="append", default=[], metavar="SPEC", help=f"inject a fault: {FAULT_HELP}"
     )
     p.add_argument("--no-timing", action="store_true", help="answer at once instead of at wire speed")
+    p.add_argument(
+        "--protocol", type=int, choices=(1, 2),
+        help="Dynamixel protocol the servos speak (default: the robot config's; 1 needs AX/MX models)",
+    )  # fmt: skip
     p.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
     p.set_defaults(func=run_vbus)
 
@@ -151,15 +159,22 @@ def run_scan(args: argparse.Namespace) -> int:
             )
     elif args.overwrite:
         raise UsageError("--overwrite applies to --draft-config; give --draft-config OUT.toml")
-    found = scan(args.port, bauds, ids, on_baud=lambda b: log.debug("scanning %s at %d baud", args.port, b))
+    protocols = {"1": (1.0,), "2": (2.0,), "both": (2.0, 1.0)}[args.protocol]
+    found = scan(
+        args.port,
+        bauds,
+        ids,
+        on_baud=lambda b: log.debug("scanning %s at %d baud", args.port, b),
+        protocols=protocols,
+    )
     if not found:
         print(f"no servo answered on {args.port} at {', '.join(str(b) for b in bauds)} baud")
         hint = "" if args.all_bauds else " or try --all-bauds"
         print(f"check the servo power supply and the data cable{hint}")
         return 1
-    print(f"{'ID':>4}  {'model':<14} {'number':>6}  {'firmware':>8}  {'baud':>8}")
+    print(f"{'ID':>4}  {'model':<14} {'number':>6}  {'firmware':>8}  {'baud':>8}  protocol")
     for f in found:
-        print(f"{f.id:>4}  {f.model:<14} {f.model_number:>6}  {f.firmware:>8}  {f.baud:>8}")
+        print(f"{f.id:>4}  {f.model:<14} {f.model_number:>6}  {f.firmware:>8}  {f.baud:>8}  {f.protocol:.1f}")
     ids_found = [f.id for f in found]
     dupes = sorted({i for i in ids_found if ids_found.count(i) > 1})
     print(f"found {len(found)} servo(s)")
@@ -395,6 +410,9 @@ def run_vbus(args: argparse.Namespace) -> int:
         raise UsageError(f"--seconds must be > 0, got {args.seconds}")
     if args.overwrite and args.link is None:
         raise UsageError("--overwrite applies to --link; give --link PATH")
+    protocol = args.protocol or int(robot.bus.protocol)
+    if protocol == 1:
+        return _run_vbus1(args, robot, plan)
     vb = VBus(robot, baud=args.baud, link=args.link, timing=not args.no_timing, faults=plan,
               overwrite=args.overwrite)  # fmt: skip
     if args.sim:
@@ -420,4 +438,36 @@ def run_vbus(args: argparse.Namespace) -> int:
         f"vbus: served {vb.bus.packets} packets, {len(vb.goal_writes)} goal writes, "
         f"{len(vb.torque_events)} torque changes, {trips} watchdog trip(s)"
     )
+    return 0
+
+
+def _run_vbus1(args: argparse.Namespace, robot: Any, plan: Any) -> int:
+    """``vbus --protocol 1``: the robot's AX/MX servos answer Protocol 1.0."""
+    from robodance.backends.dynamixel.tables import load_model
+    from robodance.backends.vbus.protocol1 import VBus1
+
+    two = sorted({j.servo_model for j in robot.joints if load_model(j.servo_model).protocol != 1})
+    if two:
+        raise UsageError(f"--protocol 1: {', '.join(two)} speak Protocol 2.0; use a robot of AX or MX servos")
+    if args.sim:
+        raise UsageError("--sim (the MuJoCo twin) is only available with Protocol 2.0 servos")
+    vb = VBus1(
+        robot,
+        baud=args.baud,
+        link=args.link,
+        timing=not args.no_timing,
+        faults=plan,
+        overwrite=args.overwrite,
+    )
+    with vb:
+        print(f"vbus: {vb.port} (Protocol 1.0)", flush=True)
+        t_end = None if args.seconds is None else time.monotonic() + args.seconds
+        try:
+            while t_end is None or time.monotonic() < t_end:
+                time.sleep(0.1)
+                if vb.server.error is not None:
+                    raise RuntimeError("the virtual bus stopped") from vb.server.error
+        except KeyboardInterrupt:
+            pass
+    print(f"vbus: {len(vb.goal_writes)} goal writes")
     return 0

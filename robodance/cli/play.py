@@ -40,7 +40,8 @@ def register(
         "file",
         nargs="?",
         type=Path,
-        help="choreography (.chor.json) or pose sequence (.npz); none: generate a fresh dance",
+        help="choreography (.chor.json), pose sequence (.npz) or ensemble (.ensemble.toml, several robots: "
+        "--port P1,P2,... one per robot); none: generate a fresh dance",
     )
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--sim", action="store_true", help="play in the MuJoCo simulation")
@@ -164,6 +165,12 @@ def check_outputs(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from robodance.cli.ensemble import is_ensemble
+
+    if is_ensemble(args.file):
+        from robodance.cli.ensemble import run_play
+
+        return run_play(args)
     if args.port and args.force:
         # Before anything else, feasible dance or not: nothing about the dance can make it allowed.
         raise UsageError(

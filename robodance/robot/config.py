@@ -12,6 +12,7 @@ See ``docs/robots.md`` for the annotated template.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from collections.abc import Mapping
@@ -214,6 +215,7 @@ _ROBOT_KEYS: Final = {
     "name": str, "description": str, "mjcf": str, "scene": str, "stop_policy": str,
     "control_rate": (int, float), "servo_lag": (int, float), "ramp_speed": (int, float), "keyframe": str,
     "base": str, "max_tilt": (int, float),
+    "protocol": int,
 }  # fmt: skip
 _JOINT_REQUIRED: Final = {
     "name": str, "servo_id": int, "servo_model": str, "min": (int, float), "max": (int, float),
@@ -355,6 +357,17 @@ def parse_robot(data: Mapping[str, Any], *, path: Path | None = None) -> RobotCo
                        if k in bus_raw})  # fmt: skip
     if bus.protocol not in (1.0, 2.0):
         raise ConfigError(f"{src}: [bus]: protocol must be 1.0 or 2.0, got {bus.protocol}")
+    if "protocol" in r:  # the Dynamixel protocol the servos speak: [robot] protocol = 1 or 2
+        proto = r.pop("protocol")
+        if proto not in (1, 2):
+            raise ConfigError(
+                f"{src}: [robot]: protocol must be 1 or 2 (Dynamixel Protocol 1.0 or 2.0), got {proto}"
+            )
+        if "protocol" in bus_raw and float(bus.protocol) != float(proto):
+            raise ConfigError(
+                f"{src}: [robot] protocol = {proto} but [bus] protocol = {bus.protocol:g}; give it once, in [robot]"
+            )
+        bus = dataclasses.replace(bus, protocol=float(proto))
     if not 0.02 <= bus.watchdog <= 2.54:
         raise ConfigError(f"{src}: [bus]: watchdog must be 0.02-2.54 s, got {bus.watchdog}")
     if not 0 <= bus.return_delay <= 508:

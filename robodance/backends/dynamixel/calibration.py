@@ -45,7 +45,7 @@ class JointCalibration:
 
 
 def from_current_pose(
-    robot: RobotConfig, ticks: Sequence[int], resolution: Sequence[int]
+    robot: RobotConfig, ticks: Sequence[int], resolution: Sequence[float]
 ) -> list[JointCalibration]:
     """The robot is in its home pose: ``zero = ticks - direction · home · resolution / 2π``."""
     out = []
@@ -57,7 +57,7 @@ def from_current_pose(
 def interactive(
     robot: RobotConfig,
     read_ticks: Callable[[int], int],
-    resolution: Sequence[int],
+    resolution: Sequence[float],
     *,
     prompt: Callable[[str], str],
     joints: Sequence[str] | None = None,

@@ -29,6 +29,7 @@ class Found:
     baud: int
     model_number: int
     firmware: int
+    protocol: float = 2.0
 
     @property
     def model(self) -> str:
@@ -42,28 +43,35 @@ def scan(
     ids: Iterable[int] | None = None,
     *,
     on_baud: Callable[[int], None] | None = None,
+    protocols: Sequence[float] = (2.0, 1.0),
 ) -> list[Found]:
-    """PING servos on ``port`` at each baud: a broadcast PING, or each of ``ids`` in turn.
+    """PING servos on ``port`` at each baud, in each protocol: a broadcast PING (2.0), or each of
+    ``ids`` in turn (always in 1.0, which has no broadcast PING: IDs 0-253 one by one, a few
+    seconds per baud). A servo answers only the protocol its firmware speaks, so each one found
+    says which.
 
     Raises BusError when the port cannot be opened (missing, busy, baud rejected).
     """
     from robodance.backends.dynamixel.bus import DxlBus
+    from robodance.backends.dynamixel.bus1 import DxlBus1
 
     found: list[Found] = []
     id_list = list(ids) if ids is not None else None
-    for baud in bauds:
-        if on_baud is not None:
-            on_baud(baud)
-        with DxlBus(port, baud, retries=1) as bus:
-            if id_list is None:
-                hits = bus.broadcast_ping()
-            else:
-                hits = {}
-                for dxl_id in id_list:
-                    r = bus.ping(dxl_id, retries=1)
-                    if r is not None:
-                        hits[dxl_id] = r
-        found += [Found(i, baud, m, fw) for i, (m, fw) in sorted(hits.items())]
+    for protocol in protocols:
+        for baud in bauds:
+            if on_baud is not None:
+                on_baud(baud)
+            bus = DxlBus1(port, baud, retries=1) if protocol == 1.0 else DxlBus(port, baud, retries=1)
+            with bus:
+                if id_list is None:
+                    hits = bus.broadcast_ping()
+                else:
+                    hits = {}
+                    for dxl_id in id_list:
+                        r = bus.ping(dxl_id, retries=1)
+                        if r is not None:
+                            hits[dxl_id] = r
+            found += [Found(i, baud, m, fw, protocol) for i, (m, fw) in sorted(hits.items())]
     return found
 
 
@@ -76,6 +84,8 @@ def draft_config(found: Sequence[Found], name: str) -> str:
     """
     bauds = [f.baud for f in found]
     baud = max(set(bauds), key=bauds.count) if bauds else 1_000_000
+    protos = [f.protocol for f in found]
+    protocol = max(set(protos), key=protos.count) if protos else 2.0
     lines = [
         f"# Robot config drafted by `robodance scan` from {len(found)} servo(s) found at {baud} baud.",
         "# Check EVERY value before playing on hardware: rename the joints, measure the limits",
@@ -89,11 +99,22 @@ def draft_config(found: Sequence[Found], name: str) -> str:
         "control_rate = 100.0      # Hz",
         "servo_lag = 0.04          # s, command-to-motion lag (commands are sent this early)",
         "ramp_speed = 0.3          # rad/s, peak speed of the ease into the first pose",
+        *(
+            ["protocol = 1             # Dynamixel Protocol 1.0 (no Bus Watchdog: see docs/hardware.md)"]
+            if protocol == 1.0
+            else []
+        ),
         "",
         "[bus]",
         f"baud = {baud}",
-        "protocol = 2.0",
-        "watchdog = 0.1            # s: servos stop when the host is silent this long",
+        *(
+            []
+            if protocol == 1.0
+            else [
+                "protocol = 2.0",
+                "watchdog = 0.1            # s: servos stop when the host is silent this long",
+            ]
+        ),
         "return_delay = 0          # µs (play writes it to every servo)",
     ]
     for f in sorted(found, key=lambda f: f.id):
@@ -114,6 +135,7 @@ def draft_config(found: Sequence[Found], name: str) -> str:
             "max_accel = 20.0          # rad/s²",
             f"max_torque = {torque}         # N·m (stall torque)",
             "direction = 1             # robodance calibrate sets this",
-            "zero_offset = 2048        # ticks at 0 rad; robodance calibrate sets this",
+            f"zero_offset = {(spec.position_max + 1) // 2 if spec else 2048}        # ticks at 0 rad; "
+            "robodance calibrate sets this",
         ]
     return "\n".join(lines) + "\n"

@@ -87,16 +87,41 @@ class Reg(enum.StrEnum):
     INDIRECT_DATA_1 = "indirect_data_1"
     INDIRECT_ADDRESS_29 = "indirect_address_29"
     INDIRECT_DATA_29 = "indirect_data_29"
+    # Protocol 1.0 tables (AX, MX in 1.0 firmware).
+    CW_ANGLE_LIMIT = "cw_angle_limit"
+    CCW_ANGLE_LIMIT = "ccw_angle_limit"
+    MAX_TORQUE = "max_torque"
+    ALARM_LED = "alarm_led"
+    MULTI_TURN_OFFSET = "multi_turn_offset"
+    RESOLUTION_DIVIDER = "resolution_divider"
+    CW_COMPLIANCE_MARGIN = "cw_compliance_margin"
+    CCW_COMPLIANCE_MARGIN = "ccw_compliance_margin"
+    CW_COMPLIANCE_SLOPE = "cw_compliance_slope"
+    CCW_COMPLIANCE_SLOPE = "ccw_compliance_slope"
+    D_GAIN = "d_gain"
+    I_GAIN = "i_gain"
+    P_GAIN = "p_gain"
+    MOVING_SPEED = "moving_speed"
+    TORQUE_LIMIT = "torque_limit"
+    PRESENT_SPEED = "present_speed"
+    PRESENT_VOLTAGE = "present_voltage"
+    LOCK = "lock"
+    PUNCH = "punch"
+    CURRENT = "current"
+    TORQUE_CONTROL_MODE = "torque_control_mode"
+    GOAL_TORQUE = "goal_torque"
+    GOAL_ACCELERATION = "goal_acceleration"
 
 
 _ITEM_KEYS: Final = {
     "name", "address", "size", "access", "area", "default", "min", "max", "values", "min_item",
-    "max_item", "limit_item", "signed", "scale", "unit", "count", "indirect",
+    "max_item", "limit_item", "signed", "scale", "unit", "count", "indirect", "sign_bit",
 }  # fmt: skip
 _MODEL_KEYS: Final = {
     "name", "number", "resolution", "fast_sync_read_min_firmware", "emulated_firmware",
     "recommended_voltage", "no_load_speed_rpm", "stall_torque", "stall_current", "eeprom_end", "emanual",
     "position_feedback",
+    "protocol", "bulk_read", "position_max",
 }  # fmt: skip
 
 
@@ -119,6 +144,8 @@ class ItemSpec:
         scale, unit: One count is ``scale`` ``unit`` (SI: rad, rad/s, A, V, s, degC).
         count: Consecutive copies (indirect address/data blocks).
         indirect: For an indirect-address block, the name of the data block it maps.
+        sign_bit: Sign-magnitude register (Protocol 1.0 Present Speed/Load, Moving Speed in
+            wheel mode): this bit set means negative (CW), the bits below are the magnitude.
     """
 
     reg: Reg
@@ -138,6 +165,7 @@ class ItemSpec:
     unit: str = ""
     count: int = 1
     indirect: Reg | None = None
+    sign_bit: int | None = None
 
     @property
     def end(self) -> int:
@@ -146,12 +174,17 @@ class ItemSpec:
 
     def decode(self, raw: int) -> int:
         """Unsigned register bytes (as an int) -> the value (two's complement when signed)."""
+        if self.sign_bit is not None:
+            mag = raw & ((1 << self.sign_bit) - 1)
+            return -mag if raw & (1 << self.sign_bit) else mag
         if self.signed and raw >= 1 << (8 * self.size - 1):
             return raw - (1 << (8 * self.size))
         return raw
 
     def encode(self, value: int) -> int:
         """A value -> the unsigned int the register bytes hold."""
+        if self.sign_bit is not None:
+            return (1 << self.sign_bit) | -value if value < 0 else value
         return value & ((1 << (8 * self.size)) - 1)
 
 
@@ -162,7 +195,7 @@ class ModelSpec:
     Attributes:
         name: ``"XL430-W250"``.
         number: Model Number (register 0), as PING answers it.
-        resolution: Pulses per revolution.
+        resolution: Pulses per revolution (AX: 1024 over 300 degrees, so 1228.8).
         fast_sync_read_min_firmware: Firmware version from which Fast Sync Read works (None: never).
         emulated_firmware: Firmware version the virtual bus reports.
         recommended_voltage: V. no_load_speed: rad/s. stall_torque: N·m. stall_current: A.
@@ -171,11 +204,14 @@ class ModelSpec:
         items: Registers in address order.
         position_feedback: Present Position is measured (False: the board's estimate of a hobby
             servo; after power-up its start pose is unknown).
+        protocol: The Dynamixel protocol the model speaks (1 or 2).
+        bulk_read: Protocol 1.0 model with BULK_READ (MX; AX has none).
+        position_max: Highest Goal/Present Position in position (joint) mode.
     """
 
     name: str
     number: int
-    resolution: int
+    resolution: float
     fast_sync_read_min_firmware: int | None
     emulated_firmware: int
     recommended_voltage: float
@@ -185,11 +221,16 @@ class ModelSpec:
     eeprom_end: int
     emanual: str
     items: tuple[ItemSpec, ...]
+    protocol: int = 2
+    bulk_read: bool = False
+    position_max: int = -1
     _by_reg: dict[Reg, ItemSpec] = field(default_factory=dict, repr=False, compare=False)
     position_feedback: bool = True
 
     def __post_init__(self) -> None:
         self._by_reg.update({it.reg: it for it in self.items})
+        if self.position_max < 0:
+            object.__setattr__(self, "position_max", round(self.resolution) - 1)
 
     def __contains__(self, reg: object) -> bool:
         return reg in self._by_reg
@@ -257,6 +298,7 @@ def _parse(data: dict[str, Any], src: str) -> ModelSpec:
                 unit=str(t.get("unit", "")),
                 count=int(t.get("count", 1)),
                 indirect=_reg(t["indirect"], src) if "indirect" in t else None,
+                sign_bit=int(t["sign_bit"]) if "sign_bit" in t else None,
             )
         )
     items.sort(key=lambda it: it.address)
@@ -267,7 +309,7 @@ def _parse(data: dict[str, Any], src: str) -> ModelSpec:
     return ModelSpec(
         name=str(m["name"]),
         number=int(m["number"]),
-        resolution=int(m["resolution"]),
+        resolution=float(m["resolution"]),
         fast_sync_read_min_firmware=None if fsr is None else int(fsr),
         emulated_firmware=int(m["emulated_firmware"]),
         recommended_voltage=float(m["recommended_voltage"]),
@@ -278,6 +320,9 @@ def _parse(data: dict[str, Any], src: str) -> ModelSpec:
         emanual=str(m["emanual"]),
         items=tuple(items),
         position_feedback=bool(m.get("position_feedback", True)),
+        protocol=int(m.get("protocol", 2)),
+        bulk_read=bool(m.get("bulk_read", False)),
+        position_max=int(m.get("position_max", -1)),
     )
 
 
