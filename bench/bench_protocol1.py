@@ -14,18 +14,20 @@ output). For comparison, 2.0 with Sync Read (one instruction for all).
 from __future__ import annotations
 
 import dataclasses
+import os
 import statistics
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(1, str(Path(__file__).resolve().parent.parent))
 import numpy as np
 from _common import REPO, write_section
 
 from robodance.backends.dynamixel.backend1 import Dynamixel1Backend
 from robodance.backends.vbus.protocol1 import VBus1
-from robodance.robot.config import JointConfig, RobotConfig, load_robot
+from robodance.robot.config import RobotConfig, load_robot
 
 N = 14
 BAUD = 1_000_000
@@ -63,8 +65,10 @@ def wire_ms(n: int, *, bulk: bool, rdt_us: float) -> dict[str, float]:
 
 
 def measure(robot: RobotConfig, seconds: float = 3.0) -> dict[str, float]:
-    JointConfig  # noqa: B018 (imported for the type in robot_of)
+    from tests.sdk_slack import add_timeout_slack
+
     with VBus1(robot, timing=True) as vb, Dynamixel1Backend(robot, vb.port) as be:
+        add_timeout_slack(be.bus._port)  # a starved bus thread is not a lost servo (see the tests)
         be.arm(robot.home)
         q = robot.home.copy()
         periods = []
@@ -88,6 +92,7 @@ def main() -> None:
     ax = robot_of("AX-12A", 512)
     mx = robot_of("MX-28", 2048)
     rows = {}
+    load = os.getloadavg()[0]
     for name, robot, bulk in (("AX-12A, a READ per servo", ax, False), ("MX-28, BULK_READ", mx, True)):
         w0 = wire_ms(N, bulk=bulk, rdt_us=0)
         w500 = wire_ms(N, bulk=bulk, rdt_us=500)
@@ -113,6 +118,8 @@ which adds the host's time but not a USB adapter's.
 |---|---|---|---|
 {table}
 
+- Host load average at the start: {load:.1f} on {os.cpu_count()} cores (a shared machine): the measured column is
+  this host's time far more than the protocol's; the wire limits are the protocol's.
 - The AX-12A has neither Sync Read nor Bulk Read: {N} round trips a tick. On a real USB adapter each round trip
   also costs the adapter's latency (FTDI latency timer: 1 ms in low-latency mode, 16 ms by default), so a
   tick of {N} AX-12A takes at least {N} ms with the timer at 1 ms (about {1000 // N} Hz at most) and {N * 16} ms
@@ -120,7 +127,7 @@ which adds the host's time but not a USB adapter's.
   positions of a few servos per tick. The example AX-12A robot (10 servos) runs at 50 Hz.
 - MX servos in 1.0 firmware answer one BULK_READ back to back: one round trip a tick, as 2.0's Sync Read.
 """
-    data = {"servos": N, "baud": BAUD, "rows": rows}
+    data = {"servos": N, "baud": BAUD, "rows": rows, "load_average": load}
     print(write_section("protocol1", "Dynamixel Protocol 1.0 loop rate (issue 18)", md, data))
 
 

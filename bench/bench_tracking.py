@@ -12,6 +12,7 @@ Goal (issue 18): at most 1 identity switch per 1,000 dancer-frames. Also: how of
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -59,6 +60,7 @@ def main() -> None:
         tot_sw += sw
         tot_df += df
     per_1000 = 1000 * tot_sw / tot_df
+    load = os.getloadavg()[0]
     # The single-dancer tracker (what `poses import` does without --people) on the same kind of crowd,
     # for scale: how often the main dancer it follows changes person.
     crowd = synth_crowd(0, dancers=3, bystanders=1, seconds=args.seconds)
@@ -86,7 +88,8 @@ re-identification by body proportions). Identity switches counted as MOT's IDSW 
   <= 1 per 1,000: {verdict(ok)}.
 - Bystander identity switches: {tot_by}. `--people N` with N = the number of dancers kept exactly the dancers in
   {first_ok} of {runs} crowds.
-- Speed: {1000 * t_track / frames_tracked:.2f} ms per frame (2-7 people), one core.
+- Speed: {1000 * t_track / frames_tracked:.2f} ms per frame (2-7 people), wall time on this shared host (load average
+  {load:.1f} on {os.cpu_count()} cores at the end of the run).
 - For scale, the single-dancer tracker (`track_main_person`, what `poses import` does without `--people`) on a
   3-dancer crowd changes the person it follows {main_changes} times: it keeps one dancer, not each.
 """

@@ -16,10 +16,28 @@ from robodance.ensemble import Ensemble, control_period, load_ensemble, play_ens
 from robodance.ensemble_scene import build_scene, check_collisions
 from robodance.errors import BusError, ConfigError
 from robodance.telemetry import PHASES
-from tests.sdk_slack import add_timeout_slack
+from tests.sdk_slack import SLACK_MS, add_timeout_slack
 
 REPO = Path(__file__).resolve().parent.parent
 TRIO = REPO / "examples" / "trio" / "trio.ensemble.toml"
+
+
+@pytest.fixture(autouse=True)
+def _sdk_slack(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every port the backends open waits with slack for replies (tests/sdk_slack.py): on a loaded
+    host the bus threads can be descheduled past the SDK's 34 ms, which is not a lost servo."""
+    from robodance.backends.dynamixel.bus import DxlBus
+
+    opened = DxlBus.open
+
+    def open_with_slack(self: DxlBus) -> DxlBus:
+        out = opened(self)
+        add_timeout_slack(self._port)
+        return out
+
+    monkeypatch.setattr(DxlBus, "open", open_with_slack)
+    # And a Sync Read waits as long for the last servo's answer.
+    monkeypatch.setattr("robodance.backends.dynamixel.bus._SYNC_READ_TIMEOUT", 0.034 + SLACK_MS / 1000)
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +134,15 @@ def test_play_in_simulation_starts_together(trio: Ensemble) -> None:
 
 
 def _vbuses(trio: Ensemble, **kw: object) -> list[VBus]:
-    return [VBus(m.robot, timing=False, **kw).start() for m in trio.members]  # type: ignore[arg-type]
+    out = []
+    for m in trio.members:
+        vb = VBus(m.robot, timing=False, **kw)  # type: ignore[arg-type]
+        # Three buses in one process: their servos advance every 50 ms instead of 5 ms when the
+        # host is silent, so the bus threads leave the GIL to the play loop (watchdog resolution
+        # 50 ms against a 2.5 s watchdog).
+        vb.server.tick = 0.05
+        out.append(vb.start())
+    return out
 
 
 def test_three_virtual_buses_in_step(trio: Ensemble) -> None:
@@ -126,7 +152,6 @@ def test_three_virtual_buses_in_step(trio: Ensemble) -> None:
         backends = [DynamixelBackend(m.robot, vb.port) for m, vb in zip(trio.members, vbs, strict=True)]
         for be in backends:
             be.connect()
-            add_timeout_slack(be.bus._port)
         rep = play_ensemble(trio, backends)
         for be in backends:
             be.close()
@@ -150,7 +175,6 @@ def test_a_fault_on_one_robot_stops_them_all(trio: Ensemble) -> None:
         backends = [DynamixelBackend(m.robot, vb.port) for m, vb in zip(trio.members, vbs, strict=True)]
         for be in backends:
             be.connect()
-            add_timeout_slack(be.bus._port)
         victim = trio.members[2].robot.joints[0].servo_id
         n = [0]
 

@@ -22,11 +22,29 @@ from robodance.errors import BusError, ConfigError
 from robodance.play import play
 from robodance.robot.config import RobotConfig, load_robot
 from tests.hardware.conftest import dance
-from tests.sdk_slack import add_timeout_slack
+from tests.sdk_slack import SLACK_MS, add_timeout_slack
 
 REPO = Path(__file__).resolve().parents[2]
 AX_ROBOT = REPO / "examples" / "robots" / "robodancer-ax12.toml"
 H = bytes.fromhex
+
+
+@pytest.fixture(autouse=True)
+def _sdk_slack(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every port the backends open waits with slack for replies (tests/sdk_slack.py): on a loaded
+    host the bus threads can be descheduled past the SDK's 34 ms, which is not a lost servo."""
+    from robodance.backends.dynamixel.bus import DxlBus
+
+    opened = DxlBus.open
+
+    def open_with_slack(self: DxlBus) -> DxlBus:
+        out = opened(self)
+        add_timeout_slack(self._port)
+        return out
+
+    monkeypatch.setattr(DxlBus, "open", open_with_slack)
+    # And a Sync Read waits as long for the last servo's answer.
+    monkeypatch.setattr("robodance.backends.dynamixel.bus._SYNC_READ_TIMEOUT", 0.034 + SLACK_MS / 1000)
 
 
 @pytest.fixture(scope="module")
@@ -171,7 +189,6 @@ def test_full_play_loop_on_a_protocol1_bus(
     chor = dance(robot, seconds=0.5)
     with Dynamixel1Backend(robot, vb.port) as be:
         assert be.bulk == (kind == "mx")
-        add_timeout_slack(be.bus._port)
         rep = play(chor, robot, be)
     assert rep.completed, rep.stop_reason
     assert rep.ticks >= 0.5 * robot.control_rate
@@ -210,7 +227,6 @@ def test_overload_mid_dance_stops_every_servo_by_the_policy(
             vb.overload(4)
 
     with Dynamixel1Backend(ax_robot, vb.port) as be, pytest.raises(BusError, match="servo 4 .*overload"):
-        add_timeout_slack(be.bus._port)
         play(chor, ax_robot, be, on_tick=on_tick)
     assert not vb.servo(4).torque  # its Shutdown let go
     assert all(s.torque for i, s in vb.bus.servos.items() if i != 4)  # the others hold
@@ -224,7 +240,6 @@ def test_host_stall_without_watchdog_holds_a_limited_pose(
     Torque Limit cap the servo, and Shutdown lets go of a blocked joint."""
     vb = make_vbus1(ax_robot)
     with Dynamixel1Backend(ax_robot, vb.port) as be:
-        add_timeout_slack(be.bus._port)
         be.arm(ax_robot.home)
         far = ax_robot.upper + 1.0  # a wild command: clamped to the limits before the bus
         be.send(far)

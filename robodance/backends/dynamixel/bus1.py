@@ -52,15 +52,25 @@ class DxlBus1(DxlBus):
         return BusError(f"servo {dxl_id} refused {what}: {Error1.describe(error & _REFUSED)}")
 
     def ping(self, dxl_id: int, *, retries: int | None = None) -> tuple[int, int] | None:
-        """(Model Number, firmware version) of servo ``dxl_id``, or None if it does not answer."""
+        """(Model Number, firmware version) of servo ``dxl_id``, or None if it does not answer.
+
+        A PING, then one READ of Model Number and Firmware Version (addresses 0-2). Not the SDK's
+        ``ping``: in 1.0 it reads the model with a second request and indexes the answer without
+        checking its length, so a late status packet (a PING answer arriving after its timeout)
+        raises IndexError inside the SDK."""
         for _ in range(retries or self.retries):
             with self._io(f"pinging servo {dxl_id}"):
-                model, result, error = self._ph.ping(self._port, dxl_id)
-            if result == sdk.COMM_SUCCESS:
-                self._note(dxl_id, error)
-                with self._io(f"reading the firmware version of servo {dxl_id}"):
-                    fw, result, error = self._ph.read1ByteTxRx(self._port, dxl_id, 2)
-                return int(model), int(fw) if result == sdk.COMM_SUCCESS else 0
+                tx = [0] * 6
+                tx[2], tx[3], tx[4] = dxl_id, 2, 0x01  # ID, LEN, PING
+                _, result, error = self._ph.txRxPacket(self._port, tx)
+            if result != sdk.COMM_SUCCESS:
+                continue
+            self._note(dxl_id, error)
+            try:
+                raw = self.read_raw(dxl_id, 0, 3, retries=1)
+            except BusError:
+                continue
+            return raw[0] | (raw[1] << 8), raw[2]
         return None
 
     def broadcast_ping(self) -> dict[int, tuple[int, int]]:
