@@ -118,6 +118,10 @@ class Dynamixel1Backend:
         }
         self.firmware: dict[int, int] = {}
         self.was_armed = False
+        #: Servos the last :meth:`stop` could not reach (no watchdog stops them: cut the power).
+        self.unreached: list[int] = []
+        #: The first failure of the last :meth:`stop`, if any.
+        self.stop_error: str | None = None
 
     def _label(self, dxl_id: int) -> str:
         return f"servo {dxl_id} ({self.joint_names[self.ids.index(dxl_id)]})"
@@ -338,6 +342,7 @@ class Dynamixel1Backend:
         """Hold (goal := present, torque on) or relax (torque off); every write acknowledged."""
         self._stopped = policy
         failures: list[str] = []
+        unreached: list[int] = []
         for k, (dxl_id, spec) in enumerate(zip(self.ids, self.models, strict=True)):
             try:
                 if policy == "hold":
@@ -348,8 +353,12 @@ class Dynamixel1Backend:
                     self.bus.write(dxl_id, spec[Reg.TORQUE_ENABLE], 0)
             except BusError as e:
                 failures.append(str(e))
+                unreached.append(dxl_id)
                 if "lost the serial port" in str(e):
+                    unreached = list(self.ids)
                     break
+        self.unreached = sorted(set(unreached))
+        self.stop_error = failures[0] if failures else None
         self._armed = policy == "hold"
         if failures:
             raise BusError(

@@ -389,7 +389,7 @@ class VirtualServo:
             self._time_based_start = (t0, start - shift, end - shift)
         it = self.spec[Reg.GOAL_POSITION]
         goal = self._get(Reg.GOAL_POSITION) - shift
-        self.t[it.address : it.end] = it.encode(goal).to_bytes(it.size, "little")
+        self.t[it.address : it.end] = it.encode(round(goal)).to_bytes(it.size, "little")
         self.refresh_present()
 
     def heard_packet(self, now: float) -> None:
