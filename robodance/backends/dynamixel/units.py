@@ -44,7 +44,7 @@ def ticks_to_rad(ticks: FloatOrArray, zero_offset: FloatOrArray, direction: Floa
     return direction * (ticks - zero_offset) * 2 * math.pi / resolution
 
 
-def zero_offset_for(ticks: float, angle: float, direction: int, resolution: int) -> int:
+def zero_offset_for(ticks: float, angle: float, direction: int, resolution: float) -> int:
     """The ``zero_offset`` that makes a servo at ``ticks`` read as ``angle`` rad (rounded to a tick)."""
     return round(ticks - float(rad_to_ticks(angle, 0, direction, resolution)))
 
