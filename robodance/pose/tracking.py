@@ -193,7 +193,9 @@ def track_main_person(
             if tracking:
                 log.debug("frame %d: track lost for %d frames, re-acquired", t, lost)
             res.acquisitions += 1
-            size, tracking = float(size_of[best]), True
+            # A detection of one point has no size (1e-6 px): distances divided by it would make any
+            # next detection look infinitely far. 1 % of the half diagonal is far below any real body.
+            size, tracking = max(float(size_of[best]), 0.01 * half_diag), True
             age[:] = never
         elif idx.size:
             common = seen_all[idx] & (age <= prm.max_age)[None, :]

@@ -78,7 +78,11 @@ def test_power_up_sends_no_pulse_until_a_goal_comes_with_torque(
     assert s.r(1, 132, 4) == 3000
     # After the first move the profile is the host's again: a fast move.
     assert s.w(1, 116, 2000, 4) == 0
-    seen = max(abs(s.r(1, 128, 4)) for _ in range(10))
+    # Sampled over the move's first second of wall time (simavr runs in real time; the board updates a
+    # channel every 20 ms frame, so a fast host can read ten times before the move has begun).
+    seen, until = 0, time.monotonic() + 1.0
+    while time.monotonic() < until and seen <= 4 * START_VELOCITY:
+        seen = max(seen, abs(s.r(1, 128, 4)))
     assert seen > 4 * START_VELOCITY
     s.wait_still(1)
     # Where the pulses stop is kept: the next power-up starts from there, not from the centre.

@@ -41,8 +41,17 @@ LEN_LED_RED = LEN_MOVING = 1
 # the product's range (see the module docstring)
 DXL_MINIMUM_POSITION_VALUE, DXL_MAXIMUM_POSITION_VALUE = 1024, 3072
 DXL_MOVING_STATUS_THRESHOLD = 20
-# Every wait loop of the examples is unbounded; here a stuck one fails the test instead.
-MAX_POLLS = 2000
+# Every wait loop of the examples is unbounded; here a stuck one fails the test instead. The bound is
+# wall time, not a count of polls: simavr runs the board in real time, so the board's slow first move
+# (5 rev/min, 180 degrees in about 6 s) needs the same seconds however fast the host polls.
+POLL_SECONDS = 30.0
+
+
+def _polls() -> Iterator[int]:
+    deadline, k = time.monotonic() + POLL_SECONDS, 0
+    while time.monotonic() < deadline:
+        yield k
+        k += 1
 
 
 class Keys:
@@ -111,7 +120,7 @@ def ex_read_write(sim: Rdsim, dxl_id: int, keys: Keys) -> list[tuple[int, int]]:
             break
         result, error = ph.write4ByteTxRx(port, dxl_id, ADDR_GOAL_POSITION, goals[index])
         assert (result, error) == (sdk.COMM_SUCCESS, 0)
-        for _ in range(MAX_POLLS):
+        for _ in _polls():
             present, result, error = ph.read4ByteTxRx(port, dxl_id, ADDR_PRESENT_POSITION)
             if result != sdk.COMM_SUCCESS:  # the example prints it and reads again
                 continue
@@ -144,7 +153,7 @@ def _sync_loop(sim: Rdsim, ids: tuple[int, int], keys: Keys, fast: bool) -> list
             assert sw.addParam(dxl_id, _dword(goals[index]))
         assert sw.txPacket() == sdk.COMM_SUCCESS
         sw.clearParam()
-        for _ in range(MAX_POLLS):
+        for _ in _polls():
             if (sr.fastSyncRead() if fast else sr.txRxPacket()) != sdk.COMM_SUCCESS:
                 continue  # printed by the example, which reads again
             for dxl_id in ids:
@@ -185,7 +194,7 @@ def _bulk_loop(sim: Rdsim, ids: tuple[int, int], keys: Keys, fast: bool) -> list
         assert bw.addParam(dxl2, ADDR_LED_RED, LEN_LED_RED, [leds[index]])
         assert bw.txPacket() == sdk.COMM_SUCCESS
         bw.clearParam()
-        for _ in range(MAX_POLLS):
+        for _ in _polls():
             if (br.fastBulkRead() if fast else br.txRxPacket()) != sdk.COMM_SUCCESS:
                 continue
             assert br.isAvailable(dxl1, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION)
@@ -226,7 +235,7 @@ def ex_indirect_address(sim: Rdsim, dxl_id: int, keys: Keys) -> list[tuple[int, 
         assert sw.addParam(dxl_id, [*_dword(goals[index]), leds[index]])
         assert sw.txPacket() == sdk.COMM_SUCCESS
         sw.clearParam()
-        for _ in range(MAX_POLLS):
+        for _ in _polls():
             if sr.txRxPacket() != sdk.COMM_SUCCESS:
                 continue
             assert sr.isAvailable(dxl_id, 229, LEN_MOVING)
@@ -262,7 +271,7 @@ def ex_clear_multi_turn(sim: Rdsim, dxl_id: int, keys: Keys) -> list[tuple[str, 
             break
         result, error = ph.write4ByteTxRx(port, dxl_id, ADDR_GOAL_POSITION, max_position_value)
         log.append(("goal", result, error))
-        for _ in range(MAX_POLLS):
+        for _ in _polls():
             present, result, error = ph.read4ByteTxRx(port, dxl_id, ADDR_PRESENT_POSITION)
             if result != sdk.COMM_SUCCESS:
                 continue
@@ -333,7 +342,7 @@ def ex_multi_port(sims: tuple[Rdsim, Rdsim], ids: tuple[int, int], keys: Keys) -
             break
         for port, dxl_id in zip(ports, ids, strict=True):
             assert ph.write4ByteTxRx(port, dxl_id, ADDR_GOAL_POSITION, goals[index]) == (sdk.COMM_SUCCESS, 0)
-        for _ in range(MAX_POLLS):
+        for _ in _polls():
             p1, r1, e1 = ph.read4ByteTxRx(ports[0], ids[0], ADDR_PRESENT_POSITION)
             p2, r2, e2 = ph.read4ByteTxRx(ports[1], ids[1], ADDR_PRESENT_POSITION)
             if (r1, r2) != (sdk.COMM_SUCCESS, sdk.COMM_SUCCESS):

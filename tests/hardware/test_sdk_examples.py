@@ -98,6 +98,7 @@ def test_indirect_address_example(sdk_port) -> None:  # type: ignore[no-untyped-
         assert ph.read1ByteTxRx(port, DXL_ID, ADDR_LED)[:2] == (led, sdk.COMM_SUCCESS)
 
         def arrived(goal: int = goal) -> bool:
+            _advance(vb, 0.5)  # the bus's clock, not the host's speed, decides when the servo gets there
             assert read.txRxPacket() == sdk.COMM_SUCCESS
             assert read.isAvailable(DXL_ID, data_read, 4) and read.isAvailable(DXL_ID, data_read + 4, 1)
             present = read.getData(DXL_ID, data_read, 4)

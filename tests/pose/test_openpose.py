@@ -305,3 +305,21 @@ def test_old_layout_pose_keypoints(tmp_path: Path, version: object) -> None:
     (d / "old_000000000004_keypoints.json").write_text(json.dumps({"version": 1.0, "people": [{"face": []}]}))
     with pytest.raises(FormatError, match=r"person 0 has no 'pose_keypoints_2d' list \(nor version 1.0's"):
         read_openpose(d)
+
+
+def test_single_point_detections_are_tracked_across_the_image(tmp_path: Path) -> None:
+    """Regression (found by the round trip above): a first detection of one keypoint had a body
+    size of 1e-6 px, so the next one, 1,700 px away, cost 1.7e9 and was dropped even with
+    max_jump=1e9."""
+    from robodance.pose.tracking import TrackParams
+
+    kp = np.zeros((2, 18, 3), np.float32)
+    kp[0, 2] = (10.0, 20.0, 0.9)
+    kp[1, 16] = (1700.0, 900.0, 0.8)
+    seq = PoseSequence(keypoints=kp, fps=30.0, image_size=(1920, 1080))
+    write_openpose(seq, tmp_path / "op")
+    back = read_openpose(
+        tmp_path / "op", tracking=TrackParams(min_points=1, max_jump=1e9, max_scale_change=1e9)
+    )
+    np.testing.assert_array_equal(back.confidence, kp[..., 2])
+    np.testing.assert_array_equal(back.xy[kp[..., 2] > 0], kp[..., :2][kp[..., 2] > 0])
