@@ -128,6 +128,11 @@ def test_sync_write_drives_the_pins_and_sync_read_follows(sim: Rdsim) -> None:
     _sync_write(s, 64, 1, dict.fromkeys(IDS, 1))
     _sync_write(s, 116, 4, goals)
     # the first move after power-up is slow (5 rev/min: up to 3 s for these), then Moving ends
+    # (the board starts a move at its next 20 ms frame: on a fast host Moving still reads 0 just after
+    # the write, so first wait for the move to begin, then for it to end)
+    end = time.monotonic() + 1
+    while not any(s.r1(i, 122) for i in IDS) and time.monotonic() < end:
+        pass
     end = time.monotonic() + 30
     while any(s.r1(i, 122) for i in IDS) and time.monotonic() < end:
         pass
