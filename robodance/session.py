@@ -19,7 +19,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -81,6 +81,8 @@ class SimOptions:
         telemetry_path: Save the telemetry there (.npz or .csv), also when the play fails.
         audio: ``(samples, rate)`` of a song for the video's sound track (MP4); its start is
             the first dance tick (after the ease-in), so that song time 0 is dance time 0.
+        caption: Dance time (s) -> a line drawn on the robot in the video (the section and beat
+            of a composed dance: ``robodance.compose.labels.caption_track``), or None.
     """
 
     record: Path | None = None
@@ -93,6 +95,7 @@ class SimOptions:
     snapshot_at: float | None = None
     telemetry_path: Path | None = None
     audio: tuple[npt.NDArray[np.float32], int] | None = None
+    caption: Callable[[float], str] | None = None
 
 
 @dataclass
@@ -150,7 +153,8 @@ def simulate(chor: Choreography, robot: RobotConfig, options: SimOptions | None 
                 chor.frame_times if poses is not None and poses.num_frames == chor.num_frames else None
             )
             recorder = PlayRecorder(backend, writer, tel, size=size, fps=VIDEO_FPS, poses=poses, speed=speed,
-                                    frame_times=frame_times, snapshot_at=opt.snapshot_at)  # fmt: skip
+                                    frame_times=frame_times, snapshot_at=opt.snapshot_at,
+                                    caption=opt.caption)  # fmt: skip
             stack.callback(recorder.close)
         if viewer:
             import mujoco

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import signal
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
@@ -31,7 +32,7 @@ log = logging.getLogger(__name__)
 F64 = npt.NDArray[np.float64]
 U8 = npt.NDArray[np.uint8]
 
-_DANCE, _HOME = PHASES.index("dance"), PHASES.index("home")
+_RAMP, _DANCE, _HOME = (PHASES.index(p) for p in ("ramp", "dance", "home"))
 
 
 class FrameSink(Protocol):
@@ -56,12 +57,14 @@ class PlayRecorder:
             frame k (a retimed dance then still shows the matching pose); None: pose frame
             ``round(t * poses.fps)`` at dance time t.
         snapshot_at: Sim time (s) of one frame to keep a copy of in :attr:`snapshot`.
+        caption: Dance time (s) -> a line of text drawn on the robot's panel (e.g. the section
+            and beat of a composed dance, ``robodance.compose.labels.caption_track``), or None.
     """
 
     def __init__(self, backend: SimBackend, sink: FrameSink, telemetry: Telemetry, *,
                  size: tuple[int, int] = (640, 480), fps: float = 30.0, poses: PoseSequence | None = None,
                  speed: float = 1.0, start_time: float = 0.0, frame_times: F64 | None = None,
-                 snapshot_at: float | None = None) -> None:  # fmt: skip
+                 snapshot_at: float | None = None, caption: Callable[[float], str] | None = None) -> None:  # fmt: skip
         self.backend = backend
         self.sink = sink
         self.telemetry = telemetry
@@ -79,6 +82,7 @@ class PlayRecorder:
         self._t0 = backend.time
         self._buf: U8 | None = None
         self.snapshot_at = snapshot_at
+        self.caption = caption
         #: Copy of the frame rendered at ``snapshot_at`` (or the last one before the play ended).
         self.snapshot: U8 | None = None
 
@@ -95,6 +99,10 @@ class PlayRecorder:
     def write_frame(self) -> None:
         """Render the present state (and stick figure) and send it to the sink."""
         robot = self.renderer.render(self.backend.data)
+        if self.caption is not None:
+            from robodance.pose.render import draw_text
+
+            robot = draw_text(robot, self._caption_text(self.caption), (255, 255, 255))
         frame = robot
         if self._stick is not None:
             if self._buf is None:
@@ -108,6 +116,15 @@ class PlayRecorder:
         ):
             self.snapshot = frame.copy()
         self.frames += 1
+
+    def _caption_text(self, caption: Callable[[float], str]) -> str:
+        """The caption now: the ramp and the way home are named, the dance is ``caption``'s."""
+        phase = self.telemetry.phase[-1] if self.telemetry.phase else _RAMP
+        if phase == _RAMP:
+            return "ramp to the first pose"
+        if phase == _HOME:
+            return "back to home"
+        return caption(self.dance_time)
 
     def close(self) -> None:
         self.renderer.close()

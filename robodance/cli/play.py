@@ -230,6 +230,7 @@ def _play_sim(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, 
     """Simulation branch: a viewer window where a display exists (unless --no-viewer), else (or
     also, with --record) an MP4 rendered offscreen; then telemetry and the tracking plot."""
     from robodance.backends.render import display_available, parse_size
+    from robodance.compose.labels import caption_track
     from robodance.io import check_output_path
     from robodance.play import exit_status, session_signals
     from robodance.pose.sequence import PoseSequence
@@ -253,7 +254,8 @@ def _play_sim(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, 
         log.warning("--music: the viewer plays no sound; add --record out.mp4 for a video with the song")
     options = SimOptions(record=record, size=size, poses=source if args.side_by_side else None, viewer=viewer,
                          speed=args.speed, go_home=args.home, telemetry_path=args.telemetry,
-                         audio=None if song is None else (song.samples, song.rate))  # fmt: skip
+                         audio=None if song is None else (song.samples, song.rate),
+                         caption=caption_track(chor) if record is not None else None)  # fmt: skip
     with session_signals():  # a second Ctrl-C must not cut the telemetry and plot short
         res = simulate(chor, robot, options)
         if args.telemetry is not None:

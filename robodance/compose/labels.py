@@ -15,7 +15,7 @@ and ``metadata["compose"]`` as above. :func:`labels_of` reads either back.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
@@ -39,6 +39,7 @@ __all__ = [
     "LABELS_FORMAT",
     "LABELS_VERSION",
     "Labels",
+    "caption_track",
     "choreography_labels",
     "compose_metadata",
     "frame_labels",
@@ -139,3 +140,47 @@ def labels_of(chor: Choreography) -> tuple[Labels, dict[str, list[str]]]:
             out[k] = a
     names = doc.get("names", {})
     return out, {k: [str(x) for x in v] for k, v in names.items() if isinstance(v, list)}
+
+
+def caption_track(chor: Choreography) -> Callable[[float], str] | None:
+    """A caption for each moment of a labelled choreography, for videos of it: dance time (s)
+    -> ``"3/7 natta (tatta adavu) · beat 5 of adi"``; None when ``chor`` has no section labels.
+
+    The section's number counts from 1 (the lead-in, number 0, is named ``lead-in``); the beat
+    is the beat in the thala cycle, counted from 1 (1 = sam).
+
+    Raises:
+        FormatError: as :func:`labels_of`.
+    """
+    labels, names = labels_of(chor)
+    if "section" not in labels:
+        return None
+    sections = names.get("section", [])
+    adavus = names.get("adavu", [])
+    compose = chor.metadata.get("compose")
+    thala = compose.get("thala") if isinstance(compose, dict) else None
+    total = max(len(sections) - 1, int(labels["section"].max(initial=0)))
+    times = chor.frame_times
+
+    def text(k: int) -> str:
+        sec = int(labels["section"][k])
+        name = sections[sec] if 0 <= sec < len(sections) else f"section {sec}"
+        out = name if sec == 0 else f"{sec}/{total} {name}"
+        if "adavu" in labels:
+            a = int(labels["adavu"][k])
+            adavu = adavus[a] if 0 <= a < len(adavus) else None
+            if adavu not in (None, "none", "joining", "samapada") and adavu not in name:
+                out += f" ({adavu})"
+        if "cycle_beat" in labels and sec > 0:
+            out += f" · beat {int(labels['cycle_beat'][k]) + 1}" + (f" of {thala}" if thala else "")
+        return out
+
+    cache: dict[int, str] = {}
+
+    def caption(t: float) -> str:
+        k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 1))
+        if k not in cache:
+            cache[k] = text(k)
+        return cache[k]
+
+    return caption

@@ -54,6 +54,7 @@ __all__ = [
     "JOINT_COLOURS",
     "Style",
     "View",
+    "draw_text",
     "parse_size",
     "render_frame",
     "render_frames",
@@ -266,11 +267,13 @@ def render_frame(
         _capsule(img, uv[k], uv[k], joint_r, np.asarray(JOINT_COLOURS[k], dtype=np.float64))
     out: U8 = np.clip(img + 0.5, 0, 255).astype(np.uint8)
     if caption:
-        out = _draw_text(out, caption, st.text)
+        out = draw_text(out, caption, st.text)
     return out
 
 
-def _draw_text(img: U8, text: str, colour: RGB) -> U8:
+def draw_text(img: U8, text: str, colour: RGB, *, line: int = 0) -> U8:
+    """``img`` with ``text`` drawn in its top-left corner (a copy), on text line ``line``
+    (0 = the top one); the font size follows the image height."""
     from PIL import Image, ImageDraw, ImageFont
 
     size = max(10, img.shape[0] // 30)
@@ -279,7 +282,7 @@ def _draw_text(img: U8, text: str, colour: RGB) -> U8:
         font: ImageFont.ImageFont | ImageFont.FreeTypeFont = ImageFont.load_default(size=size)
     except TypeError:  # Pillow < 10.1 has only the fixed bitmap font
         font = ImageFont.load_default()
-    ImageDraw.Draw(pil).text((size // 2, size // 3), text, fill=colour, font=font)
+    ImageDraw.Draw(pil).text((size // 2, size // 3 + line * (size * 4) // 3), text, fill=colour, font=font)
     out: U8 = np.asarray(pil, dtype=np.uint8)
     return out
 
