@@ -59,15 +59,15 @@ def run_check(args: argparse.Namespace) -> int:
 def run_play(args: argparse.Namespace) -> int:
     from robodance.ensemble import load_ensemble, play_ensemble
 
-    if args.robot or args.force or args.speed != 1.0 or args.music is not None:
-        raise UsageError(
-            f"{args.file}: --robot, --force, --speed and --music apply to one robot, not an ensemble"
-        )
+    single = {"--robot": args.robot, "--force": args.force, "--speed": args.speed != 1.0,
+              "--music": args.music is not None, "--telemetry": args.telemetry is not None,
+              "--plot": args.plot is not None, "--side-by-side": args.side_by_side}  # fmt: skip
+    if any(single.values()):
+        given = [flag for flag, on in single.items() if on]
+        raise UsageError(f"{args.file}: {', '.join(given)} apply to one robot, not an ensemble; leave "
+                         f"{'them' if len(given) > 1 else 'it'} out")  # fmt: skip
     ens = load_ensemble(args.file)
-    if args.sim:
-        from robodance.backends.render import configure_gl
-
-        configure_gl()
+    if args.sim:  # (cli.play chose the GL backend before anything imported mujoco)
         from robodance.backends.sim import SimBackend
 
         sims = [SimBackend(m.robot) for m in ens.members]

@@ -167,10 +167,6 @@ def check_outputs(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     from robodance.cli.ensemble import is_ensemble
 
-    if is_ensemble(args.file):
-        from robodance.cli.ensemble import run_play
-
-        return run_play(args)
     if args.port and args.force:
         # Before anything else, feasible dance or not: nothing about the dance can make it allowed.
         raise UsageError(
@@ -197,6 +193,10 @@ def run(args: argparse.Namespace) -> int:
         from robodance.backends.render import configure_gl
 
         configure_gl()  # before anything imports mujoco: it picks the GL backend at import
+    if is_ensemble(args.file):  # its flags and outputs checked as a single robot's are
+        from robodance.cli.ensemble import run_play
+
+        return run_play(args)
     from robodance.cli.music import song_for_play, warn_if_other_song
 
     # --music: decoded (and its flags checked) before anything moves
