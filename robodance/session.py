@@ -83,6 +83,9 @@ class SimOptions:
             the first dance tick (after the ease-in), so that song time 0 is dance time 0.
         caption: Dance time (s) -> a line drawn on the robot in the video (the section and beat
             of a composed dance: ``robodance.compose.labels.caption_track``), or None.
+        views: What the video shows, one row per view (``robodance.pose.views.VIEWS``: front,
+            three-quarter, side), each with the dancer from the same view beside the robot when
+            ``poses`` are given (from their 3-D keypoints; 2-D poses are front only).
     """
 
     record: Path | None = None
@@ -96,6 +99,7 @@ class SimOptions:
     telemetry_path: Path | None = None
     audio: tuple[npt.NDArray[np.float32], int] | None = None
     caption: Callable[[float], str] | None = None
+    views: tuple[str, ...] = ("front",)
 
 
 @dataclass
@@ -130,14 +134,14 @@ def simulate(chor: Choreography, robot: RobotConfig, options: SimOptions | None 
     tel = Telemetry(robot.joint_names)
     recorder: PlayRecorder | None = None
     sync: ViewerSync | None = None
-    width = size[0] * (2 if poses is not None else 1)
+    width, height = size[0] * (2 if poses is not None else 1), size[1] * len(opt.views)
     t0 = time.perf_counter()
     with contextlib.ExitStack() as stack:
         stack.enter_context(backend)
         if record is not None:
             from robodance.video import VideoWriter
 
-            writer = stack.enter_context(VideoWriter(record, fps=VIDEO_FPS, size=(width, size[1]), audio=audio,
+            writer = stack.enter_context(VideoWriter(record, fps=VIDEO_FPS, size=(width, height), audio=audio,
                                                      audio_start=None if audio is not None else 0.0))  # fmt: skip
             if audio is not None:
                 from robodance.telemetry import PHASES
@@ -154,7 +158,7 @@ def simulate(chor: Choreography, robot: RobotConfig, options: SimOptions | None 
             )
             recorder = PlayRecorder(backend, writer, tel, size=size, fps=VIDEO_FPS, poses=poses, speed=speed,
                                     frame_times=frame_times, snapshot_at=opt.snapshot_at,
-                                    caption=opt.caption)  # fmt: skip
+                                    caption=opt.caption, views=opt.views)  # fmt: skip
             stack.callback(recorder.close)
         if viewer:
             import mujoco
@@ -187,7 +191,7 @@ def simulate(chor: Choreography, robot: RobotConfig, options: SimOptions | None 
         report=report,
         telemetry=tel,
         frames=recorder.frames if recorder is not None else 0,
-        video_size=(width, size[1]),
+        video_size=(width, height),
         viewer_closed=sync is not None and sync.closed,
         wall=time.perf_counter() - t0,
         snapshot=recorder.snapshot if recorder is not None else None,

@@ -46,7 +46,9 @@ class PlayRecorder:
 
     Args:
         backend: The simulation being played.
-        sink: Receives (H, W, 3) uint8 RGB frames; W is ``2 * size[0]`` with ``poses``.
+        sink: Receives (H, W, 3) uint8 RGB frames: one row of ``size`` per view, the robot on
+            the left and, with ``poses``, the dancer from the same view on the right (W is then
+            ``2 * size[0]``; H is ``len(views) * size[1]``).
         telemetry: The play's telemetry (its phase per tick tells ramp from dance).
         size: (width, height) px of the robot panel.
         fps: Video frame rate, Hz of simulated time.
@@ -59,20 +61,23 @@ class PlayRecorder:
         snapshot_at: Sim time (s) of one frame to keep a copy of in :attr:`snapshot`.
         caption: Dance time (s) -> a line of text drawn on the robot's panel (e.g. the section
             and beat of a composed dance, ``robodance.compose.labels.caption_track``), or None.
+        views: Views of ``robodance.pose.views.VIEWS`` to film, one row each (default front).
     """
 
     def __init__(self, backend: SimBackend, sink: FrameSink, telemetry: Telemetry, *,
                  size: tuple[int, int] = (640, 480), fps: float = 30.0, poses: PoseSequence | None = None,
                  speed: float = 1.0, start_time: float = 0.0, frame_times: F64 | None = None,
-                 snapshot_at: float | None = None, caption: Callable[[float], str] | None = None) -> None:  # fmt: skip
+                 snapshot_at: float | None = None, caption: Callable[[float], str] | None = None,
+                 views: tuple[str, ...] = ("front",)) -> None:  # fmt: skip
         self.backend = backend
         self.sink = sink
         self.telemetry = telemetry
         self.fps = float(fps)
         self.size = size
-        self.renderer = SimRenderer(backend.model, size[0], size[1])
+        self.views = views
+        self.renderers = [SimRenderer(backend.model, size[0], size[1], view=v) for v in views]
         self.poses = poses
-        self._stick: _StickPanel | None = _StickPanel(poses, size, frame_times) if poses is not None else None
+        self._sticks = [_StickPanel(poses, size, frame_times, v) for v in views] if poses is not None else []
         self.speed = speed
         self.dance_time = start_time
         self._dt = 1.0 / backend.robot.control_rate
@@ -97,19 +102,27 @@ class PlayRecorder:
             self.write_frame()
 
     def write_frame(self) -> None:
-        """Render the present state (and stick figure) and send it to the sink."""
-        robot = self.renderer.render(self.backend.data)
-        if self.caption is not None:
+        """Render the present state (and stick figures), one row per view, and send it to the sink."""
+        w, h = self.size
+        rows = len(self.views)
+        if rows == 1 and not self._sticks and self.caption is None:
+            frame = self.renderers[0].render(self.backend.data)  # the common case: no copy
+        else:
+            if self._buf is None:
+                self._buf = np.empty((rows * h, w * (2 if self._sticks else 1), 3), dtype=np.uint8)
+            frame = self._buf
             from robodance.pose.render import draw_text
 
-            robot = draw_text(robot, self._caption_text(self.caption), (255, 255, 255))
-        frame = robot
-        if self._stick is not None:
-            if self._buf is None:
-                self._buf = np.empty((self.size[1], 2 * self.size[0], 3), dtype=np.uint8)
-            self._buf[:, : self.size[0]] = robot
-            self._buf[:, self.size[0] :] = self._stick.frame(self.dance_time)
-            frame = self._buf
+            for i, renderer in enumerate(self.renderers):
+                robot = renderer.render(self.backend.data)
+                lines = [self._caption_text(self.caption)] if self.caption is not None and i == 0 else []
+                if rows > 1:
+                    lines.append(f"{self.views[i]} view")
+                for n, text in enumerate(lines):
+                    robot = draw_text(robot, text, (255, 255, 255), line=n)
+                frame[i * h : (i + 1) * h, :w] = robot
+                if self._sticks:
+                    frame[i * h : (i + 1) * h, w:] = self._sticks[i].frame(self.dance_time)
         self.sink.write(frame)
         if self.snapshot_at is not None and (
             self.snapshot is None or self.frames / self.fps <= self.snapshot_at
@@ -127,20 +140,36 @@ class PlayRecorder:
         return caption(self.dance_time)
 
     def close(self) -> None:
-        self.renderer.close()
+        for renderer in self.renderers:
+            renderer.close()
 
 
 class _StickPanel:
-    """The source poses as a stick figure, one panel of ``size``, at a dance time."""
+    """The source poses as a stick figure, one panel of ``size``, at a dance time, from a view
+    (another than the front one needs the poses' 3-D keypoints; without them the panel shows
+    the front view and says so)."""
 
-    def __init__(self, poses: PoseSequence, size: tuple[int, int], frame_times: F64 | None) -> None:
+    def __init__(self, poses: PoseSequence, size: tuple[int, int], frame_times: F64 | None,
+                 view: str = "front") -> None:  # fmt: skip
         from robodance.pose.render import View
 
         self.poses = poses
         self.size = size
         self.frame_times = frame_times
+        self._keypoints: npt.NDArray[np.floating] = poses.keypoints
+        frame = poses.frame
+        self._label = "source poses"
+        if view != "front":
+            if poses.keypoints_3d is not None:
+                from robodance.pose.views import view_keypoints
+
+                self._keypoints = view_keypoints(poses.keypoints_3d, poses.keypoints[..., 2], view)
+                frame = "normalized"  # y up
+                self._label = f"source poses, 3-D, {view}"
+            else:
+                self._label = "source poses (2-D: front only)"
         # One view fitted to the whole sequence, so the figure does not jump around.
-        self._view = View.fit(poses.keypoints, poses.frame, size)
+        self._view = View.fit(self._keypoints, frame, size)
 
     def frame(self, t: float) -> U8:
         from robodance.pose.render import render_frame
@@ -150,9 +179,7 @@ class _StickPanel:
         else:
             k_f = t * self.poses.fps
         k = int(np.clip(round(k_f), 0, self.poses.num_frames - 1))
-        return render_frame(
-            self.poses.keypoints[k], self._view, self.size, caption=f"source poses  {t:5.2f} s"
-        )
+        return render_frame(self._keypoints[k], self._view, self.size, caption=f"{self._label}  {t:5.2f} s")
 
 
 class ViewerSync:

@@ -118,10 +118,13 @@ class SimRenderer:
         width, height: Frame size in px.
         camera: Camera name; default the model's ``front`` camera, else its first camera, else
             a free camera framing the whole model.
+        view: A view of ``robodance.pose.views.VIEWS``: that camera orbited about the vertical
+            axis through the robot, towards the robot's left (its image right), by the view's
+            angle (``side``: 90°), the same way the dancer's 3-D keypoints are turned.
     """
 
     def __init__(self, model: mujoco.MjModel, width: int = 640, height: int = 480, *,
-                 camera: str | None = None) -> None:  # fmt: skip
+                 camera: str | None = None, view: str = "front") -> None:  # fmt: skip
         import mujoco
 
         self.width, self.height = int(width), int(height)
@@ -144,6 +147,10 @@ class SimRenderer:
             cam = mujoco.MjvCamera()
             mujoco.mjv_defaultFreeCamera(model, cam)
             self._camera = cam
+        if view != "front":
+            from robodance.pose.views import view_yaw
+
+            self._camera = orbited_camera(model, self._camera, view_yaw(view))
         try:
             self._renderer = mujoco.Renderer(model, height=self.height, width=self.width)
         except Exception as e:  # GL backend missing or failing: a system problem, said in one line
@@ -175,6 +182,43 @@ class SimRenderer:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def orbited_camera(model: mujoco.MjModel, camera: int | mujoco.MjvCamera, yaw: float) -> mujoco.MjvCamera:
+    """A free camera: ``camera`` (at the model's reference pose) orbited by ``yaw`` rad about the
+    world's vertical axis through the point of its line of sight nearest the robot's root body,
+    towards its own image right; same distance and elevation."""
+    import mujoco
+
+    d = mujoco.MjData(model)
+    mujoco.mj_forward(model, d)
+    if isinstance(camera, mujoco.MjvCamera):  # a free camera already: turn it
+        out = mujoco.MjvCamera()
+        out.type = mujoco.mjtCamera.mjCAMERA_FREE
+        out.lookat[:] = camera.lookat
+        out.distance, out.elevation = camera.distance, camera.elevation
+        out.azimuth = camera.azimuth + math.degrees(yaw)
+        return out
+    pos = d.cam_xpos[camera].copy()
+    rot = d.cam_xmat[camera].reshape(3, 3)
+    forward, right = -rot[:, 2], rot[:, 0]  # a MuJoCo camera looks along its -z, x is image right
+    root = d.xpos[1] if model.nbody > 1 else np.zeros(3)
+    dist = max(float(np.dot(root - pos, forward)), 0.1)
+    lookat = pos + dist * forward
+    back = pos - lookat  # (3,) from the point looked at to the camera
+    # Orbit about world z: the sign that moves the camera towards its own right.
+    z = np.array([0.0, 0.0, 1.0])
+    sign = 1.0 if float(np.dot(np.cross(z, back), right)) >= 0 else -1.0
+    c, s = math.cos(sign * yaw), math.sin(sign * yaw)
+    back2 = np.array([c * back[0] - s * back[1], s * back[0] + c * back[1], back[2]])
+    f2 = -back2 / np.linalg.norm(back2)
+    out = mujoco.MjvCamera()
+    out.type = mujoco.mjtCamera.mjCAMERA_FREE
+    out.lookat[:] = lookat
+    out.distance = float(np.linalg.norm(back2))
+    out.azimuth = math.degrees(math.atan2(f2[1], f2[0]))
+    out.elevation = math.degrees(math.asin(float(np.clip(f2[2], -1.0, 1.0))))
+    return out
 
 
 def keypoint_picture(robot: RobotConfig, path: Path) -> Path:

@@ -61,7 +61,8 @@ def run_play(args: argparse.Namespace) -> int:
 
     single = {"--robot": args.robot, "--force": args.force, "--speed": args.speed != 1.0,
               "--music": args.music is not None, "--telemetry": args.telemetry is not None,
-              "--plot": args.plot is not None, "--side-by-side": args.side_by_side}  # fmt: skip
+              "--plot": args.plot is not None, "--side-by-side": args.side_by_side,
+              "--view": args.view != "front"}  # fmt: skip
     if any(single.values()):
         given = [flag for flag, on in single.items() if on]
         raise UsageError(f"{args.file}: {', '.join(given)} apply to one robot, not an ensemble; leave "

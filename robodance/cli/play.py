@@ -69,6 +69,10 @@ def register(
     sim.add_argument("--record", type=Path, help="write an MP4 (default out/play.mp4 when no display)")
     sim.add_argument("--side-by-side", action="store_true", help="render the stick figure beside the robot")
     sim.add_argument("--size", help="video size WxH (default 640x480)")
+    sim.add_argument("--view", default="front", metavar="VIEWS",
+                     help="what the video shows: front, three-quarter, side (from the robot's left), or several "
+                          "as rows, e.g. front,side; with --side-by-side the dancer is drawn from the same view "
+                          "(from the pose file's 3-D keypoints where it has them)")  # fmt: skip
     sim.add_argument(
         "--no-viewer", action="store_true", help="never open a viewer window, even with a display"
     )
@@ -180,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
         DANCE_SECONDS.check(args.seconds, "--seconds")
     if args.port:
         sim_only = {"--record": args.record, "--side-by-side": args.side_by_side, "--size": args.size,
-                    "--no-viewer": args.no_viewer}  # fmt: skip
+                    "--no-viewer": args.no_viewer, "--view": args.view != "front"}  # fmt: skip
         wrong, where = [flag for flag, value in sim_only.items() if value], "--sim"
     else:
         wrong, where = (["--baud"] if args.baud is not None else []), "--port"
@@ -190,6 +194,9 @@ def run(args: argparse.Namespace) -> int:
         )
     check_outputs(args)
     if args.sim:
+        from robodance.pose.views import parse_views
+
+        parse_views(args.view)  # a typo in --view is said before anything plays
         from robodance.backends.render import configure_gl
 
         configure_gl()  # before anything imports mujoco: it picks the GL backend at import
@@ -234,9 +241,11 @@ def _play_sim(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, 
     from robodance.io import check_output_path
     from robodance.play import exit_status, session_signals
     from robodance.pose.sequence import PoseSequence
+    from robodance.pose.views import parse_views
     from robodance.session import VIDEO_FPS, SimOptions, simulate
 
     size = parse_size(args.size or "640x480")
+    views = parse_views(args.view)
     source = poses if isinstance(poses, PoseSequence) else None
     if args.side_by_side and source is None:
         raise UsageError(
@@ -250,12 +259,16 @@ def _play_sim(args: argparse.Namespace, chor: Choreography, robot: RobotConfig, 
         record.parent.mkdir(parents=True, exist_ok=True)
         check_output_path(record)
         log.info("no display: recording to %s", record)
+    if views != ("front",) and record is None:
+        log.warning(
+            "--view %s: the viewer shows the front; add --record out.mp4 for a video of the views", args.view
+        )
     if song is not None and record is None:
         log.warning("--music: the viewer plays no sound; add --record out.mp4 for a video with the song")
     options = SimOptions(record=record, size=size, poses=source if args.side_by_side else None, viewer=viewer,
                          speed=args.speed, go_home=args.home, telemetry_path=args.telemetry,
                          audio=None if song is None else (song.samples, song.rate),
-                         caption=caption_track(chor) if record is not None else None)  # fmt: skip
+                         caption=caption_track(chor) if record is not None else None, views=views)  # fmt: skip
     with session_signals():  # a second Ctrl-C must not cut the telemetry and plot short
         res = simulate(chor, robot, options)
         if args.telemetry is not None:

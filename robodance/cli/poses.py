@@ -254,6 +254,9 @@ def register(
     sh.add_argument("--fit", choices=("sequence", "image"), default="sequence",
                     help="frame the whole sequence (default) or show the source image area")  # fmt: skip
     sh.add_argument("--no-captions", action="store_true", help="do not print the time on the frames")
+    sh.add_argument("--view", default="front", metavar="VIEWS",
+                    help="front, three-quarter, side (from the dancer's left), or several as rows, e.g. front,side; "
+                         "a view other than front needs 3-D keypoints (BVH imports have them)")  # fmt: skip
     sh.set_defaults(func=cmd_show)
 
 
@@ -582,18 +585,30 @@ def cmd_show(args: argparse.Namespace) -> int:
             f"{out}: exists (the default output name of {args.file.name}; it may be the source video); "
             "give -o another.mp4, or add --overwrite to replace it"
         )
+    from robodance.pose.views import parse_views
+
+    views = parse_views(args.view)
     seq = load_sequence(args.file)
     if seq.num_frames == 0:
         raise UsageError(f"{args.file}: has no frames to show")
+    if views != ("front",) and seq.keypoints_3d is None:
+        raise UsageError(
+            f"{args.file}: --view {args.view} needs 3-D keypoints, and this sequence has only 2-D "
+            "(import BVH motion capture for 3-D); leave out --view"
+        )
+    if views != ("front",) and args.fit == "image":
+        raise UsageError(
+            "--fit image shows the source image, which is the front view; leave out --view or --fit"
+        )
     view = None
     if args.fit == "image":
         if seq.frame != "pixels" or seq.image_size is None:
             raise UsageError(f"{args.file}: --fit image needs a sequence in image pixels")
         view = View.image(seq.image_size, args.size)
-    render_video(
-        seq, out, size=args.size, fps=args.fps, view=view, captions=not args.no_captions, inputs=(args.file,)
-    )
+    render_video(seq, out, size=args.size, fps=args.fps, view=view, captions=not args.no_captions,
+                 inputs=(args.file,), views=views)  # fmt: skip
     fps = args.fps or seq.fps
     where = "" if _display() else " (no display here: copy it to a machine with a video player)"
-    print(f"wrote {out} ({args.size[0]}x{args.size[1]}, {fps:g} fps, {seq.duration:.1f} s){where}")
+    size = f"{args.size[0]}x{args.size[1] * len(views)}"
+    print(f"wrote {out} ({size}, {fps:g} fps, {seq.duration:.1f} s){where}")
     return 0

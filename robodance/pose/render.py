@@ -345,10 +345,13 @@ def render_video(
     style: Style | None = None,
     captions: bool = True,
     inputs: tuple[PathLike, ...] = (),
+    views: tuple[str, ...] = ("front",),
 ) -> Path:
     """Write the stick-figure animation of ``poses`` to ``path`` (``.mp4`` or ``.gif``).
 
     ``fps`` other than the sequence's resamples the poses first (so the animation keeps real time).
+    ``views`` (``robodance.pose.views.VIEWS``) are drawn as rows of ``size`` each; a view other
+    than front draws the 3-D keypoints turned (``view`` then applies to the front row only).
     """
     from robodance.progress import progress
     from robodance.video import VideoWriter
@@ -358,8 +361,25 @@ def render_video(
         from robodance.pose.clean import resample
 
         seq = resample(poses, fps)
-    with VideoWriter(path, seq.fps, size, inputs=inputs) as video:
-        frames = render_frames(seq, size, view=view, style=style, captions=captions)
+    rows = [render_frames(_turned(seq, v), size, view=view if v == "front" else None, style=style,
+                          captions=captions) for v in views]  # fmt: skip
+    frames = (np.concatenate(row, axis=0) if len(row) > 1 else row[0] for row in zip(*rows, strict=True))
+    with VideoWriter(path, seq.fps, (size[0], size[1] * len(views)), inputs=inputs) as video:
         for frame in progress(frames, total=seq.num_frames, desc="rendering", unit="frame"):
             video.write(frame)
     return Path(path)
+
+
+def _turned(poses: PoseSequence, view: str) -> PoseSequence:
+    """``poses`` seen from ``view``: the front is the sequence as it is; another view is its 3-D
+    keypoints turned (``robodance.pose.views``) as a ``normalized`` (y up) sequence."""
+    if view == "front":
+        return poses
+    from dataclasses import replace
+
+    from robodance.pose.views import view_keypoints
+
+    if poses.keypoints_3d is None:
+        raise ValueError(f"the {view} view needs keypoints_3d")
+    kp = view_keypoints(poses.keypoints_3d, poses.keypoints[..., 2], view)
+    return replace(poses, keypoints=kp, frame="normalized", image_size=None)
