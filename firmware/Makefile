@@ -4,7 +4,8 @@
 #   make fuzz             the long libFuzzer run (FUZZ_RUNS executions, FUZZ_JOBS processes)
 #   make fuzz-smoke       about FUZZ_SMOKE_S seconds of fuzzing from the seeds
 #   make flash PORT=/dev/ttyACM0   avrdude, Arduino (optiboot) bootloader at 115200
-#   make release / arduino   refresh release/rdpwm12.hex / the Arduino sketch folder arduino/rdpwm12/
+#   make arduino          the Arduino IDE sketch folder build/arduino/rdpwm12/ (from the sources)
+#   make release          refresh release/rdpwm12.hex and release/rdpwm12-arduino.zip (the sketch folder)
 #   make size             flash and RAM use
 #   make budget           fails if flash or static RAM is over its budget
 #   make clean
@@ -157,24 +158,30 @@ else
 	$(AVRDUDE) -p m328p -c $(PROGRAMMER) $(if $(PORT),-P $(PORT)) -U flash:w:$(HEX):i
 endif
 
-# The prebuilt HEX of a release (release/rdpwm12.hex) and the Arduino IDE sketch folder
-# (arduino/rdpwm12/: the sources flat, as the IDE wants them) are made from this build;
-# `make release-check` (part of `make test`) fails when either is not what the sources give.
+# A release ships two ways onto a board without this Makefile, both made from this build:
+# release/rdpwm12.hex (the prebuilt HEX) and release/rdpwm12-arduino.zip (the Arduino IDE sketch
+# folder). The IDE wants <folder>/<folder>.ino with every source beside it, flat; only the .ino is
+# in git (arduino/rdpwm12/), `make arduino` builds the folder from core/ and hal/avr/ into
+# build/arduino/rdpwm12/. `make release-check` (part of `make test`) fails when either release
+# file is not what the sources give.
 RELEASE_HEX := release/rdpwm12.hex
-SKETCH := arduino/rdpwm12
-release: $(HEX)
-	mkdir -p release && cp $(HEX) $(RELEASE_HEX)
+RELEASE_ZIP := release/rdpwm12-arduino.zip
+SKETCH_INO := arduino/rdpwm12/rdpwm12.ino
+SKETCH := $(BUILD)/arduino/rdpwm12
+MAKE_SKETCH := $(PYTHON) arduino/make_sketch.py
 
 arduino:
-	mkdir -p $(SKETCH) && rm -f $(SKETCH)/*.c $(SKETCH)/*.h && cp $(CORE_SRC) $(CORE_HDR) $(HAL_SRC) $(HAL_HDR) $(SKETCH)/
+	$(MAKE_SKETCH) folder $(SKETCH) $(SKETCH_INO) $(CORE_SRC) $(CORE_HDR) $(HAL_SRC) $(HAL_HDR)
 
-release-check: $(HEX)
+release: $(HEX) arduino
+	mkdir -p release && cp $(HEX) $(RELEASE_HEX)
+	$(MAKE_SKETCH) zip $(SKETCH) $(RELEASE_ZIP)
+
+release-check: $(HEX) arduino
 	@cmp -s $(HEX) $(RELEASE_HEX) || { echo "$(RELEASE_HEX) is not what make builds: run make -C firmware release"; exit 1; }
-	@want=$$(cd . && for f in $(CORE_SRC) $(CORE_HDR) $(HAL_SRC) $(HAL_HDR); do basename $$f; done | sort); \
-	have=$$(cd $(SKETCH) && ls *.c *.h | sort); \
-	test "$$want" = "$$have" || { echo "$(SKETCH) does not hold exactly the firmware's sources: run make -C firmware arduino"; exit 1; }; \
-	for f in $(CORE_SRC) $(CORE_HDR) $(HAL_SRC) $(HAL_HDR); do cmp -s $$f $(SKETCH)/$$(basename $$f) || { echo "$(SKETCH)/$$(basename $$f) differs from $$f: run make -C firmware arduino"; exit 1; }; done
-	@echo "release HEX and Arduino sketch folder match the sources"
+	@test "$$(cd arduino/rdpwm12 && ls)" = "$$(basename $(SKETCH_INO))" || { echo "arduino/rdpwm12/ holds more than $$(basename $(SKETCH_INO)): the sketch folder is built by make -C firmware arduino"; exit 1; }
+	@$(MAKE_SKETCH) check $(SKETCH) $(RELEASE_ZIP)
+	@echo "release HEX and Arduino sketch zip match the sources"
 
 size: $(ELF)
 	$(AVR_SIZE) --format=avr --mcu=$(MCU) $(ELF) 2>/dev/null || $(AVR_SIZE) -A $(ELF)
