@@ -42,8 +42,8 @@ from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import ConfigError
 from robodance.io import PathLike
 from robodance.robot.choreo import Choreography, load_choreography
@@ -52,7 +52,6 @@ from robodance.robot.config import RobotConfig, load_robot
 __all__ = ["SUFFIX", "Ensemble", "Member", "load_ensemble"]
 
 log = logging.getLogger(__name__)
-F64 = npt.NDArray[np.float64]
 
 SUFFIX: Final[str] = ".ensemble.toml"
 _ENSEMBLE_KEYS: Final = {"name", "bpm", "phrase_beats", "audience", "description"}

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import ConfigError
 from robodance.robot.collision import COLLISION_TOLERANCE
 
@@ -34,7 +35,6 @@ if TYPE_CHECKING:
 __all__ = ["EnsembleScene", "InterRobotCollision", "build_scene", "check_collisions", "render_ensemble"]
 
 log = logging.getLogger(__name__)
-F64 = npt.NDArray[np.float64]
 
 
 @dataclass

@@ -31,8 +31,8 @@ from types import FrameType
 from typing import Protocol
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.backends.base import Backend, JointState
 from robodance.errors import BusError, ChoreographyError, RobodanceError
 from robodance.robot.choreo import Choreography
@@ -58,7 +58,6 @@ log = logging.getLogger(__name__)
 #: how close its estimate must come to the first pose before the dance starts, rad.
 _BLIND_START_SPEED = 0.5
 _BLIND_SETTLED = 0.01
-F64 = npt.NDArray[np.float64]
 
 
 class Clock(Protocol):

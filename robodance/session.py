@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64, U8
 from robodance.errors import BusError, OutputError
 from robodance.play import PlayReport, play, session_signals
 
@@ -52,8 +53,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-F64 = npt.NDArray[np.float64]
-U8 = npt.NDArray[np.uint8]
 
 #: Frame rate of recorded videos, Hz of simulated time.
 VIDEO_FPS = 30.0

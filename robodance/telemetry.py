@@ -14,14 +14,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import OutputError
 from robodance.io import PathLike, atomic_output
 
 __all__ = ["Telemetry"]
 
-F64 = npt.NDArray[np.float64]
 
 #: Optional per-joint channels a backend may measure (JointState field names).
 CHANNELS = ("velocities", "efforts", "currents", "voltages", "temperatures")

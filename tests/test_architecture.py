@@ -16,6 +16,7 @@ PKG = Path(__file__).resolve().parent.parent / "robodance"
 #: contract; limits (the ranges of every option) sits beside errors, under everything. Nothing
 #: below cli imports cli (the session layer is for every front end: CLI, bench scripts, a studio).
 ALLOWED: dict[str, set[str]] = {
+    "_types": set(),
     "errors": set(),
     "limits": {"errors"},
     "io": {"errors"},
@@ -32,6 +33,8 @@ ALLOWED: dict[str, set[str]] = {
     "compose": {"errors", "io", "limits", "progress", "pose", "robot", "retarget", "generate", "music"},
     "session": {"errors", "io", "limits", "backends", "music", "play", "pose", "robot", "telemetry", "video"},
 }
+#: Leaves under everything, importable from any layer: the numpy array aliases (numpy only).
+FOUNDATION = {"_types"}
 
 #: Heavy third-party libraries and the module prefixes allowed to import them.
 HEAVY: dict[str, tuple[str, ...]] = {
@@ -70,7 +73,7 @@ def test_stage_imports_follow_the_data_flow(module: str) -> None:
         if not imp.startswith("robodance."):
             continue
         target = imp.split(".")[1]
-        if target != own:
+        if target != own and target not in FOUNDATION:
             assert target in ALLOWED[own], (
                 f"robodance.{module} imports {imp}: {own} may not depend on {target}"
             )

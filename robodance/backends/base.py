@@ -22,13 +22,11 @@ from types import TracebackType
 from typing import Protocol, Self, runtime_checkable
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.robot.config import StopPolicy
 
 __all__ = ["Backend", "Connects", "JointState"]
-
-F64 = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,8 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64, U8
 from robodance.backends.base import JointState
 from robodance.backends.render import SimRenderer
 from robodance.telemetry import PHASES, Telemetry
@@ -29,8 +29,6 @@ __all__ = ["FrameSink", "PlayRecorder", "ViewerSync"]
 
 log = logging.getLogger(__name__)
 
-F64 = npt.NDArray[np.float64]
-U8 = npt.NDArray[np.uint8]
 
 _RAMP, _DANCE, _HOME = (PHASES.index(p) for p in ("ramp", "dance", "home"))
 

@@ -25,8 +25,8 @@ from types import TracebackType
 from typing import TYPE_CHECKING
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import U8
 from robodance.errors import RobodanceError, UsageError
 
 if TYPE_CHECKING:
@@ -45,7 +45,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-U8 = npt.NDArray[np.uint8]
 
 _HEADLESS_HINT = (
     "headless rendering needs EGL (apt: libegl1 libgl1-mesa-dri libopengl0, see "

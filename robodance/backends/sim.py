@@ -24,8 +24,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.backends.base import Connects, JointState
 from robodance.errors import PlayFailed, UsageError
 from robodance.io import PathLike
@@ -39,8 +39,6 @@ if TYPE_CHECKING:
 __all__ = ["SimBackend"]
 
 log = logging.getLogger(__name__)
-
-F64 = npt.NDArray[np.float64]
 
 
 class SimBackend(Connects):

@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["blend_join", "quintic_offset"]
+from robodance._types import F64
 
-F64 = npt.NDArray[np.float64]
+__all__ = ["blend_join", "quintic_offset"]
 
 
 def quintic_offset(frames: int, gap: F64, velocity: F64) -> F64:

@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F32, F64
 from robodance.compose import labels as lab
 from robodance.compose.blend import blend_join
 from robodance.compose.render import (
@@ -44,8 +44,6 @@ __all__ = ["Composition", "SectionSpan", "compose", "plan", "to_choreography"]
 
 log = logging.getLogger(__name__)
 
-F32 = npt.NDArray[np.float32]
-F64 = npt.NDArray[np.float64]
 
 #: Longest default blend into a section, as a fraction of the section's frames.
 _BLEND_SHARE: Final[float] = 0.5

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any, Final, Literal
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.compose import labels as lab
 from robodance.compose.blend import blend_join
 from robodance.compose.render import mirror_keypoints
@@ -62,7 +63,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-F64 = npt.NDArray[np.float64]
 
 #: Default blend at a join, s.
 DEFAULT_BLEND: Final[float] = 0.25

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F32, F64
 from robodance.compose.score import AdavuPart
 from robodance.pose.corpus.adavus import FAMILIES, REST, Family, Phrase
 from robodance.pose.corpus.body import CHANNELS, Dancer, forward_kinematics, sample_dancer
@@ -29,8 +29,6 @@ from robodance.pose.skeleton import MIRROR, NECK
 
 __all__ = ["BeatClock", "mirror_keypoints", "render_adavu", "render_pose", "score_dancer"]
 
-F64 = npt.NDArray[np.float64]
-F32 = npt.NDArray[np.float32]
 
 _FAMILY: Final[dict[str, Family]] = {f.name: f for f in FAMILIES}
 

@@ -22,6 +22,7 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F32, F64
 from robodance.errors import FormatError, ModelError
 from robodance.generate.presets import Kind, ModelKind, Preset, kind_of
 from robodance.io import PathLike
@@ -45,8 +46,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-F32 = npt.NDArray[np.float32]
-F64 = npt.NDArray[np.float64]
 
 #: A keypoint is modelled by the frame kinds when at least this fraction of training frames has it.
 PRESENT_FRACTION: Final[float] = 0.9

@@ -26,8 +26,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F32, F64
 from robodance.errors import UsageError
 from robodance.generate.runtime import Generator
 from robodance.pose.sequence import PoseSequence
@@ -35,9 +35,6 @@ from robodance.pose.sequence import PoseSequence
 __all__ = ["InBetween", "continue_from", "inbetween", "landing_error", "min_jerk"]
 
 log = logging.getLogger(__name__)
-
-F32 = npt.NDArray[np.float32]
-F64 = npt.NDArray[np.float64]
 
 
 def min_jerk(s: F64) -> F64:

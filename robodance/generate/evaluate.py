@@ -24,8 +24,8 @@ from dataclasses import dataclass
 from typing import Any, Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F32, F64
 from robodance.errors import FormatError, UsageError
 from robodance.generate import metrics
 from robodance.generate.data import resample, sequences_of, to_normalized
@@ -40,14 +40,12 @@ __all__ = ["MIN_FLOOR_WINDOWS", "REPORT_FORMAT", "FeatureSet", "evaluate", "to_m
 log = logging.getLogger(__name__)
 
 REPORT_FORMAT: Final[str] = "robodance.evaluation"
-F32 = npt.NDArray[np.float32]
 #: Windows each half of the real data needs for a floor. A chosen minimum, not a measured one:
 #: Div averages the n(n-1)/2 pairwise distances (0 for one window, a single distance for two) and
 #: FID's covariances from n windows have rank n - 1, so below a handful of windows a "floor" is
 #: sampling noise; 8 windows give 28 pairs (with 4 s windows, about a minute of real data).
 MIN_FLOOR_WINDOWS: Final[int] = 8
 _METRICS: Final = ("fid_k", "fid_g", "div_k", "div_g", "jerk", "bone_cv", "speed")
-F64 = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)

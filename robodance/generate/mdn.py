@@ -19,6 +19,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import UsageError
 
 __all__ = [
@@ -34,7 +35,6 @@ __all__ = [
     "top_mean",
 ]
 
-F64 = npt.NDArray[np.float64]
 ArrayF = npt.NDArray[np.floating]
 
 #: Added to ELU + 1 so that sigma never reaches 0 (keras-mdn-layer uses 1e-6 too; log sigma >= -13.8).

@@ -34,6 +34,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F32, F64
 from robodance.pose.skeleton import (
     L_ELBOW,
     L_HIP,
@@ -62,8 +63,6 @@ __all__ = [
     "windows",
 ]
 
-F64 = npt.NDArray[np.float64]
-F32 = npt.NDArray[np.float32]
 
 #: Joints of the kinetic features: the upper body without the neck (the origin, never moving) and
 #: without eyes and ears (absent from Kinect data and tied to the nose anyway).

@@ -23,6 +23,7 @@ from typing import Any, ClassVar, Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F32, F64
 from robodance.errors import FormatError, ModelError, UsageError
 from robodance.generate import mdn
 from robodance.generate.data import Codec, beat_features, resample, to_normalized
@@ -54,9 +55,6 @@ DEFAULT_MODEL: Final[Path] = Path(__file__).resolve().parent / "models" / "defau
 CLIP_STD: Final[float] = 5.0
 #: An LSTM prime longer than this many frames is cut to its end (warming up costs time, not quality).
 MAX_PRIME_FRAMES: Final[int] = 300
-
-F32 = npt.NDArray[np.float32]
-F64 = npt.NDArray[np.float64]
 
 
 def encode_array(a: npt.NDArray[Any]) -> str:

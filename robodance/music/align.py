@@ -46,6 +46,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import UsageError
 from robodance.music.beats import BeatGrid
 from robodance.music.metrics import SPEED_SIGMA, beat_alignment_score, motion_beats, smoothed_speed
@@ -64,7 +65,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-F64 = npt.NDArray[np.float64]
 
 #: Strokes per beat that ``laya="auto"`` may choose, and the Carnatic names of 1, 2 and 4.
 LAYA_STROKES: dict[str, float] = {"half": 0.5, "first": 1.0, "second": 2.0, "third": 4.0}

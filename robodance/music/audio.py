@@ -27,8 +27,8 @@ from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F32
 from robodance.errors import FormatError, OutputError
 from robodance.io import PathLike, atomic_output, check_input_file
 
@@ -44,7 +44,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-F32 = npt.NDArray[np.float32]
 
 #: Analysis rate, Hz. librosa's default; beats need nothing above 11 kHz.
 DEFAULT_RATE: Final[int] = 22050

@@ -52,6 +52,7 @@ from typing import Any, Final, Literal
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import FormatError, UsageError
 from robodance.io import check_version
 from robodance.music._librosa import import_librosa
@@ -72,7 +73,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-F64 = npt.NDArray[np.float64]
 
 FORMAT: Final[str] = "robodance.beats"
 FORMAT_VERSION: Final[str] = "1.0"

@@ -20,16 +20,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F32, F64
 from robodance.music.audio import DEFAULT_RATE
 from robodance.music.tap import check_bpm
 from robodance.music.thala import Thala, get_thala
 
 __all__ = ["Synth", "beat_grid", "click_track", "drum_loop", "render_clicks"]
-
-F32 = npt.NDArray[np.float32]
-F64 = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)

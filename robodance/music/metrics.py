@@ -31,6 +31,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.pose.sequence import PoseSequence
 
 __all__ = [
@@ -47,7 +48,6 @@ __all__ = [
     "smoothed_speed",
 ]
 
-F64 = npt.NDArray[np.float64]
 
 #: Tolerance of a detected beat, s: mir_eval's default F-measure window.
 BEAT_WINDOW: Final[float] = 0.070

@@ -28,15 +28,12 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-import numpy.typing as npt
-
+from robodance._types import F64
 from robodance.music.audio import Audio
 
 __all__ = ["AudioClock", "song_starter"]
 
 log = logging.getLogger(__name__)
-F64 = npt.NDArray[np.float64]
 
 
 def _open_sounddevice() -> Any:

@@ -22,11 +22,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.io import PathLike, check_input_file
 
 __all__ = ["SyncReport", "audio_onsets", "measure_sync", "motion_stops", "stroke_choreography"]
-
-F64 = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -49,6 +49,7 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F32, F64
 from robodance.music.audio import DEFAULT_RATE
 from robodance.music.thala import Thala, get_thala
 
@@ -63,8 +64,6 @@ __all__ = [
     "tanpura",
 ]
 
-F32 = npt.NDArray[np.float32]
-F64 = npt.NDArray[np.float64]
 
 #: Categories of the set, in report order.
 CATEGORIES: Final[tuple[str, ...]] = ("carnatic", "tempo_change", "melody", "produced", "noise")

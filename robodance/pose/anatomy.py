@@ -31,8 +31,8 @@ import math
 from typing import Any, Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64, Bool
 from robodance.pose.skeleton import index_of
 
 __all__ = [
@@ -45,8 +45,6 @@ __all__ = [
     "sequence_anatomy",
 ]
 
-F64 = npt.NDArray[np.float64]
-Bool = npt.NDArray[np.bool_]
 
 #: Weight of each cue in the score. Feet count half: a turned-out foot (Bharatanatyam's aramandi)
 #: points sideways, and a foot is short, so tracking noise moves its direction most.

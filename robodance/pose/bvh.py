@@ -47,6 +47,7 @@ from typing import Any, Final, Literal
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import FormatError, UsageError
 from robodance.io import PathLike, check_input_file
 from robodance.pose.anatomy import check_anatomy
@@ -86,7 +87,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-F64 = npt.NDArray[np.float64]
 
 #: COCO-18 keypoint name -> BVH joint names whose mean position is the keypoint.
 JointMap = dict[str, tuple[str, ...]]

@@ -25,11 +25,11 @@ from typing import Final, Literal
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import UsageError
 
 __all__ = ["VIEWS", "Camera", "camera_pose", "project"]
 
-F64 = npt.NDArray[np.float64]
 Projection = Literal["perspective", "orthographic"]
 
 #: Named views as a yaw in degrees (see the module doc for the sign).

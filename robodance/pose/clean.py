@@ -20,6 +20,7 @@ from typing import Any, Final, Literal
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import FormatError, UsageError
 from robodance.limits import check_memory
 from robodance.pose.sequence import PoseSequence
@@ -42,8 +43,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-F32 = npt.NDArray[np.float32]
-F64 = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.bool_]
 
 #: Torso (neck to mid-hip) over shoulder width of an adult, for sequences without hips: Winter,

@@ -35,13 +35,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64, I64
 from robodance.pose.multitrack import TrackSet
 from robodance.pose.skeleton import L_HIP, NECK, R_HIP
 
 __all__ = ["Crowd", "IdentityMetrics", "identity_metrics", "synth_crowd"]
-
-F64 = npt.NDArray[np.float64]
-I64 = npt.NDArray[np.int64]
 
 
 @dataclass

@@ -51,6 +51,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
 
+from robodance._types import F64
 from robodance.pose.skeleton import (
     BONES,
     L_ELBOW,
@@ -70,7 +71,6 @@ __all__ = ["MultiTrackParams", "Track", "TrackSet", "body_proportions", "rank_pe
 
 log = logging.getLogger(__name__)
 
-F64 = npt.NDArray[np.float64]
 _K = 18
 _BIG = 1e9
 

@@ -30,6 +30,7 @@ from typing import Any, Final, Literal
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import FormatError, OutputError, UsageError
 from robodance.io import PathLike, atomic_dir
 from robodance.pose.sequence import PoseSequence
@@ -51,7 +52,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-F64 = npt.NDArray[np.float64]
 Skeleton = Literal["coco18", "body25"]
 
 #: Values per person in ``pose_keypoints_2d`` for each body model.

@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import FormatError, UsageError
 from robodance.io import PathLike
 from robodance.pose.multitrack import MultiTrackParams, rank_people, track_people
@@ -39,8 +39,6 @@ from robodance.pose.skeleton import NUM_KEYPOINTS
 __all__ = ["read_openpose_people"]
 
 log = logging.getLogger(__name__)
-
-F64 = npt.NDArray[np.float64]
 
 
 def _sidecar(folder: Path) -> dict[str, Any] | None:

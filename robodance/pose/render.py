@@ -23,6 +23,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64, U8
 from robodance.errors import UsageError
 from robodance.io import PathLike
 from robodance.pose.sequence import Frame, PoseSequence
@@ -61,8 +62,6 @@ __all__ = [
     "render_video",
 ]
 
-U8 = npt.NDArray[np.uint8]
-F64 = npt.NDArray[np.float64]
 RGB = tuple[int, int, int]
 
 _RIGHT: Final[RGB] = (214, 64, 48)  # dancer's right: warm

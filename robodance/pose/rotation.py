@@ -4,11 +4,10 @@ the corpus body model."""
 from __future__ import annotations
 
 import numpy as np
-import numpy.typing as npt
+
+from robodance._types import F64
 
 __all__ = ["axis_rotation"]
-
-F64 = npt.NDArray[np.float64]
 
 
 def axis_rotation(axis: int, angle: F64 | float) -> F64:

@@ -28,6 +28,7 @@ from typing import Any, Final, Literal
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F32
 from robodance.errors import FormatError
 from robodance.io import PathLike, atomic_output, check_input_file, check_version
 from robodance.pose.skeleton import NUM_KEYPOINTS
@@ -40,8 +41,6 @@ FORMAT_VERSION: Final[str] = "1.0"
 
 Frame = Literal["pixels", "normalized"]
 _FRAMES: Final[tuple[str, ...]] = ("pixels", "normalized")
-
-F32 = npt.NDArray[np.float32]
 
 
 @dataclass(frozen=True)

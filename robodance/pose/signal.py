@@ -18,10 +18,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["interpolate_short_gaps", "last_good", "one_euro", "short_gaps"]
+from robodance._types import F64, Bool
 
-F64 = npt.NDArray[np.float64]
-Bool = npt.NDArray[np.bool_]
+__all__ = ["interpolate_short_gaps", "last_good", "one_euro", "short_gaps"]
 
 
 def last_good(ok: Bool) -> npt.NDArray[np.intp]:

@@ -36,13 +36,13 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.pose.skeleton import BONES, KEYPOINT_NAMES, L_HIP, L_SHOULDER, NECK, R_HIP, R_SHOULDER
 
 __all__ = ["TrackParams", "TrackResult", "person_features", "track_main_person"]
 
 log = logging.getLogger(__name__)
 
-F64 = npt.NDArray[np.float64]
 _NAMES = KEYPOINT_NAMES
 
 

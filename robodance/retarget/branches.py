@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64, I64, Bool
 from robodance.retarget.posture import Prior
 from robodance.retarget.symmetry import MirrorMap, mirror_map
 from robodance.robot.model import RobotModel
@@ -54,9 +55,6 @@ __all__ = ["DISTINCT", "MAX_SAMPLES", "Atlas", "BranchSelector", "Chain", "Selec
 
 log = logging.getLogger(__name__)
 
-F64 = npt.NDArray[np.float64]
-I64 = npt.NDArray[np.int64]
-Bool = npt.NDArray[np.bool_]
 
 #: Most grid cells per chain (4 joints: about 0.45 rad apart on robodancer's arms).
 MAX_SAMPLES: Final[int] = 8192

@@ -15,14 +15,11 @@ All functions are pure numpy and work on ``(T, D)`` float64 arrays, one column p
 from __future__ import annotations
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64, Bool
 from robodance.pose.signal import interpolate_short_gaps, last_good, one_euro
 
 __all__ = ["fill_gaps", "limit_motion", "motion_bounds", "one_euro", "one_euro_zero_phase", "stop_speed"]
-
-F64 = npt.NDArray[np.float64]
-Bool = npt.NDArray[np.bool_]
 
 
 def fill_gaps(values: F64, valid: Bool, max_gap: int) -> tuple[F64, Bool]:

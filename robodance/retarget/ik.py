@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import ConfigError
 from robodance.retarget.lifting import Bone
 from robodance.retarget.posture import Prior, prior_task
@@ -54,7 +55,6 @@ __all__ = ["BoneIK", "RobotBone", "collision_pairs", "dls_solve", "robot_bones"]
 
 log = logging.getLogger(__name__)
 
-F64 = npt.NDArray[np.float64]
 
 #: Time (s) the first frame may take to move from home to the dancer's first pose.
 FIRST_FRAME_TIME = 1.0

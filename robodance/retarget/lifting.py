@@ -23,8 +23,8 @@ from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64, Bool
 from robodance.errors import FormatError
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import KEYPOINT_NAMES, MIRROR, index_of
@@ -53,9 +53,6 @@ DEPTH_SOURCES: Final[tuple[str, ...]] = ("auto", "3d", "prior")
 _SHORT_IN_IMAGE: Final[float] = 0.15
 
 log = logging.getLogger(__name__)
-
-F64 = npt.NDArray[np.float64]
-Bool = npt.NDArray[np.bool_]
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import MIRROR, index_of
 from robodance.retarget.lifting import body_plane
@@ -25,7 +26,6 @@ __all__ = [
     "summarize",
 ]
 
-F64 = npt.NDArray[np.float64]
 
 #: (name, parent, child) of the bones compared; "arm" bones and the shoulder line always, the
 #: head where both sides have it.

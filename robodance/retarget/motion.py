@@ -38,6 +38,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.retarget.filters import motion_bounds, stop_speed
 from robodance.robot.collision import (
     IK_CLEARANCE,
@@ -54,7 +55,6 @@ __all__ = ["BRAKING_SHARE", "DETECTION_DISTANCE", "ServoTracker", "TrackerStats"
 
 log = logging.getLogger(__name__)
 
-F64 = npt.NDArray[np.float64]
 
 #: Pairs closer than this (m) get an early-braking bound (braking from 1.5 m/s at 10 m/s² takes
 #: 11 cm; measured: 8 cm let a marionette hand reach the torso on the corpus).

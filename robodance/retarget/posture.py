@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.robot.config import RobotConfig
 from robodance.robot.model import RobotModel
 
@@ -35,8 +36,6 @@ if TYPE_CHECKING:
     import mujoco
 
 __all__ = ["Prior", "neutral_posture", "prior_task"]
-
-F64 = npt.NDArray[np.float64]
 
 
 def neutral_posture(robot: RobotConfig) -> F64:

@@ -27,16 +27,14 @@ from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64, I64
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import KEYPOINT_NAMES, MIRROR
 from robodance.robot.model import RobotModel
 
 __all__ = ["MirrorMap", "mirror_map", "mirror_poses", "symmetrize_poses"]
 
-F64 = npt.NDArray[np.float64]
-I64 = npt.NDArray[np.int64]
 
 #: The reflection through the robot's sagittal plane.
 _M: Final[F64] = np.diag([1.0, -1.0, 1.0])

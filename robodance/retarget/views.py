@@ -17,8 +17,8 @@ from __future__ import annotations
 from typing import Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import UsageError
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import KEYPOINT_NAMES, NUM_KEYPOINTS
@@ -27,7 +27,6 @@ from robodance.robot.model import RobotModel, load_model
 
 __all__ = ["VIEWS", "forward_keypoints", "robot_keypoints_3d"]
 
-F64 = npt.NDArray[np.float64]
 
 VIEWS: Final[tuple[str, ...]] = ("front",)
 _TOP_MARGIN: Final[float] = 0.04  # fraction of the image height above a raised hand

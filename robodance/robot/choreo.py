@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import ChoreographyError
 from robodance.io import PathLike, check_version, read_json, write_json
 
@@ -36,8 +36,6 @@ FORMAT: Final[str] = "robodance.choreography"
 VERSION: Final[str] = "1.0"
 #: File names a choreography is written under (``*.chor.json`` by convention).
 SUFFIXES: Final[tuple[str, ...]] = (".chor.json", ".json")
-
-F64 = npt.NDArray[np.float64]
 
 
 @cache

@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING, Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
+
 if TYPE_CHECKING:
     import mujoco
 
@@ -43,7 +45,6 @@ __all__ = [
     "pair_names",
 ]
 
-F64 = npt.NDArray[np.float64]
 
 #: Penetration (m) the feasibility checker tolerates before it reports a collision (grazing
 #: contact, rounding of the file format).

@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Any, Final, Literal
 
 import numpy as np
-import numpy.typing as npt
 
 import robodance
+from robodance._types import F64
 from robodance.errors import ConfigError
 from robodance.io import PathLike
 from robodance.pose.skeleton import KEYPOINT_NAMES
@@ -41,7 +41,6 @@ __all__ = [
 ]
 
 StopPolicy = Literal["hold", "relax"]
-F64 = npt.NDArray[np.float64]
 
 #: Dynamixel IDs 0-252 are valid; 253-255 are reserved (0xFE is broadcast).
 _MAX_SERVO_ID: Final[int] = 252

@@ -27,8 +27,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -36,7 +36,6 @@ if TYPE_CHECKING:
 
 __all__ = ["Draft", "draft_config"]
 
-F64 = npt.NDArray[np.float64]
 
 #: (stall torque N·m, no-load speed rad/s) of servo models a force range can be matched to.
 _STRAIGHT = np.radians(15.0)

@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any, Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import UsageError
 from robodance.limits import SPEED, check_memory
 from robodance.robot.choreo import Choreography
@@ -62,7 +63,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-F64 = npt.NDArray[np.float64]
 B = npt.NDArray[np.bool_]
 
 CHECKS: Final[tuple[str, ...]] = ("limits", "speed", "accel", "torque", "collision")

@@ -24,8 +24,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64, I64
 from robodance.errors import ConfigError
 from robodance.pose.skeleton import KEYPOINT_NAMES
 from robodance.robot.config import RobotConfig
@@ -37,8 +37,6 @@ __all__ = ["KEYPOINT_SITE_PREFIX", "RobotModel", "load_mjmodel", "load_model", "
 
 log = logging.getLogger(__name__)
 
-I64 = npt.NDArray[np.int64]
-F64 = npt.NDArray[np.float64]
 
 #: Slack when comparing config limits with MJCF ranges (rad); TOML values are written by hand.
 _RANGE_TOL: Final[float] = 1e-6

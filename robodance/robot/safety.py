@@ -12,14 +12,13 @@ import math
 from typing import Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.errors import InfeasibleError
 from robodance.robot.config import RobotConfig
 
 __all__ = ["START_TOLERANCE", "CommandLimiter", "check_start", "clamp", "plan_ramp"]
 
-F64 = npt.NDArray[np.float64]
 
 #: How far (rad) a joint may sit outside its limits before play refuses to arm (about 8.6°).
 #: Within it, the first goal is the nearest in-limit position: a small, slow step.

@@ -26,16 +26,14 @@ import copy
 from typing import TYPE_CHECKING
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.robot.model import RobotModel
 
 if TYPE_CHECKING:
     import mujoco
 
 __all__ = ["TorqueBudget"]
-
-F64 = npt.NDArray[np.float64]
 
 
 class TorqueBudget:

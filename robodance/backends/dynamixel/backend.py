@@ -28,8 +28,8 @@ import logging
 import math
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.backends.base import Connects, JointState
 from robodance.backends.dynamixel.bus import DxlBus, ReadResult
 from robodance.backends.dynamixel.common import format_ids, latency_timer, no_servo_answered
@@ -42,7 +42,6 @@ from robodance.robot.config import RobotConfig, StopPolicy
 __all__ = ["DynamixelBackend"]
 
 log = logging.getLogger(__name__)
-F64 = npt.NDArray[np.float64]
 
 POSITION_MODE = 3
 #: Status block read at the slow cadence: Present Load/Current (126) .. Present Temperature (146).

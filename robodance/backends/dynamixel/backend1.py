@@ -35,8 +35,8 @@ import math
 from types import TracebackType
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.backends.base import JointState
 from robodance.backends.dynamixel.bus1 import DxlBus1
 from robodance.backends.dynamixel.protocol1 import Error1
@@ -48,7 +48,6 @@ from robodance.robot.config import RobotConfig, StopPolicy
 __all__ = ["SHUTDOWN_BITS", "Dynamixel1Backend"]
 
 log = logging.getLogger(__name__)
-F64 = npt.NDArray[np.float64]
 
 #: Shutdown (18) and Alarm LED (17) always include these: a blocked or overheating servo lets go.
 SHUTDOWN_BITS = int(Error1.OVERHEATING | Error1.OVERLOAD)

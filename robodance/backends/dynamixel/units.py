@@ -20,13 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64, I64
 from robodance.backends.dynamixel.tables import load_model
 from robodance.robot.config import RobotConfig
 
 __all__ = ["JointUnits", "rad_to_ticks", "ticks_to_rad", "zero_offset_for"]
 
-F64 = npt.NDArray[np.float64]
-I64 = npt.NDArray[np.int64]
 #: Joint indices (positions in the robot's joint order) a conversion applies to; None: all.
 Joints = Sequence[int] | None
 FloatOrArray = float | F64

@@ -20,8 +20,8 @@ from collections.abc import Callable
 from types import TracebackType
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.backends.dynamixel.tables import Reg, load_model
 from robodance.backends.dynamixel.units import JointUnits
 from robodance.backends.vbus.engine import TorqueEvent, VirtualBus
@@ -43,8 +43,6 @@ __all__ = [
     "parse_fault",
     "servos_for_robot",
 ]
-
-F64 = npt.NDArray[np.float64]
 
 
 def baud_register(baud: int) -> int:

@@ -31,8 +31,8 @@ from types import TracebackType
 from typing import Any, cast
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.backends.dynamixel.protocol1 import (
     BROADCAST_ID,
     Error1,
@@ -53,7 +53,6 @@ from robodance.robot.config import RobotConfig
 __all__ = ["VBus1", "VirtualBus1", "VirtualServo1", "baud_of_register", "register_of_baud"]
 
 log = logging.getLogger(__name__)
-F64 = npt.NDArray[np.float64]
 
 
 def baud_of_register(value: int) -> int:

@@ -36,13 +36,12 @@ from dataclasses import asdict, dataclass
 from typing import Any, Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.pose.rotation import axis_rotation
 
 __all__ = ["CHANNELS", "Dancer", "forward_kinematics", "sample_dancer", "stance_height"]
 
-F64 = npt.NDArray[np.float64]
 
 #: Channel -> neutral value (deg or m): standing upright, arms hanging, facing front.
 CHANNELS: Final[dict[str, float]] = {

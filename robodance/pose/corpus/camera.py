@@ -16,13 +16,12 @@ from dataclasses import dataclass
 from typing import Any, Final
 
 import numpy as np
-import numpy.typing as npt
 
+from robodance._types import F64
 from robodance.pose.corpus.body import Dancer
 
 __all__ = ["IMAGE_SIZES", "CorpusCamera", "camera_from_metadata", "sample_camera"]
 
-F64 = npt.NDArray[np.float64]
 
 #: Frame sizes of the videos OpenPose is usually run on (landscape and phone portrait).
 IMAGE_SIZES: Final[tuple[tuple[int, int], ...]] = (

@@ -19,11 +19,11 @@ from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
-import numpy.typing as npt
+
+from robodance._types import F64
 
 __all__ = ["GRAVITY", "AutoDuration", "Key", "jump_lift", "render_track", "stamp_dip"]
 
-F64 = npt.NDArray[np.float64]
 
 #: m/s², for ballistic jumps.
 GRAVITY: Final[float] = 9.81

@@ -24,10 +24,10 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F32, F64
+
 __all__ = ["BASE_CONFIDENCE", "SensorModel", "detect"]
 
-F64 = npt.NDArray[np.float64]
-F32 = npt.NDArray[np.float32]
 
 #: Typical confidence per COCO-18 keypoint (nose, neck, R sho/elb/wri, L sho/elb/wri, R hip/knee/
 #: ankle, L hip/knee/ankle, R/L eye, R/L ear).

@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.ndimage import gaussian_filter1d
 
+from robodance._types import F64
 from robodance.errors import UsageError
 from robodance.pose.corpus.adavus import ADAVU_NAMES, FAMILIES, FAMILY_NAMES, REST, Family, Phrase
 from robodance.pose.corpus.body import CHANNELS, Dancer, forward_kinematics, sample_dancer
@@ -30,7 +31,6 @@ from robodance.progress import progress
 
 __all__ = ["GENERATOR", "LICENCE", "SOURCE", "CorpusOptions", "Performance", "render_adavu", "synthesize"]
 
-F64 = npt.NDArray[np.float64]
 
 SOURCE: Final[str] = "robodance procedural corpus"
 #: Changes whenever the output for a given seed changes (recorded in every take).

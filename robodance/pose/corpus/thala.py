@@ -26,14 +26,12 @@ from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
-import numpy.typing as npt
 from scipy.ndimage import gaussian_filter1d
 
+from robodance._types import F64
 from robodance.errors import UsageError
 
 __all__ = ["LAYAS", "THALAS", "BeatClock", "Thala", "parse_choice"]
-
-F64 = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
