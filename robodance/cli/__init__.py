@@ -1,6 +1,7 @@
 """The ``robodance`` command line.
 
-Each command group lives in its own module with a ``register(subparsers, common)`` function; heavy
+Each command group lives in its own module with a ``register(cmds)`` function (``cmds`` a
+:class:`~robodance.cli.parsing.Commands`: subcommands that carry the common flags); heavy
 libraries are imported inside the command functions, so ``robodance play --port`` runs without
 torch or mujoco installed. Errors a user can cause are :class:`~robodance.errors.RobodanceError`:
 they print ``robodance: error: <one line>`` and exit 2 (``--debug`` adds the traceback). Library
@@ -52,6 +53,7 @@ def _common_parser() -> argparse.ArgumentParser:
 def build_parser() -> Parser:
     """The full parser with every subcommand."""
     from robodance.cli import check, compose, corpus, demo, gen, hardware, music, play, poses, robot
+    from robodance.cli.parsing import Commands
 
     common = _common_parser()
     parser = Parser(
@@ -64,7 +66,7 @@ def build_parser() -> Parser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
     for module in (poses, corpus, gen, robot, check, play, hardware, music, compose, demo):
-        module.register(sub, common)
+        module.register(Commands(sub, common))
     _plain_help(parser)
     return parser
 

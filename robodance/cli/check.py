@@ -13,20 +13,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from robodance.cli.parsing import Commands
 from robodance.errors import ChoreographyError, UsageError
 from robodance.limits import SPEED
 
 
-def register(
-    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
-) -> None:
-    p = sub.add_parser(
-        "check",
-        parents=[common],
-        help="check a choreography against the robot's limits (and fix it with --fix)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+def register(cmds: Commands) -> None:
+    p = cmds.add("check", "check a choreography against the robot's limits (and fix it with --fix)", __doc__)
     p.add_argument("file", type=Path, help="choreography (.chor.json) or ensemble (.ensemble.toml)")
     p.add_argument("--robot", help="robot name or config path (default: the choreography's robot)")
     p.add_argument(

@@ -13,6 +13,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from robodance.cli.parsing import Commands
 from robodance.errors import UsageError
 
 if TYPE_CHECKING:
@@ -33,15 +34,11 @@ it passes `robodance check`.
 """
 
 
-def register(
-    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
-) -> None:
-    p = sub.add_parser(
+def register(cmds: Commands) -> None:
+    p = cmds.add(
         "compose",
-        parents=[common],
-        help="a score (.score.toml) of adavus, improvisation and clips -> a dance (.npz or .chor.json)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "a score (.score.toml) of adavus, improvisation and clips -> a dance (.npz or .chor.json)",
+        __doc__,
     )
     p.add_argument("score", type=Path, help="score file (.score.toml)")
     p.add_argument(
@@ -54,12 +51,10 @@ def register(
     p.add_argument("--plot", type=Path, help="also draw the timeline (sections, beats, traces) as a PNG")
     p.set_defaults(func=run_compose)
 
-    e = sub.add_parser(
+    e = cmds.add(
         "edit",
-        parents=[common],
-        help="cut, keep, concat, loop, mirror, speed, retime or insert a dance (.npz or .chor.json)",
-        description=EDIT_DOC,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "cut, keep, concat, loop, mirror, speed, retime or insert a dance (.npz or .chor.json)",
+        EDIT_DOC,
     )
     e.add_argument("input", type=Path, help="pose sequence (.npz) or choreography (.chor.json)")
     e.add_argument("-o", "--output", type=Path, required=True, help="where to write the result (same kind)")

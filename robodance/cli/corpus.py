@@ -5,21 +5,21 @@ from __future__ import annotations
 import argparse
 import logging
 
+from robodance.cli.parsing import Commands
+
 log = logging.getLogger("robodance")
 
 
-def register(
-    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
-) -> None:
+def register(cmds: Commands) -> None:
     """Add the ``corpus`` command."""
-    p = sub.add_parser(
+    p = cmds.add(
         "corpus",
-        parents=[common],
-        help="synthesise Bharatanatyam-like pose data (no camera needed)",
-        description="Synthesise Bharatanatyam-like upper-body dance as pose files: adavu families set to "
+        "synthesise Bharatanatyam-like pose data (no camera needed)",
+        "Synthesise Bharatanatyam-like upper-body dance as pose files: adavu families set to "
         "a thala at three speeds, danced by several dancers, filmed by varied cameras, with detector "
         "noise and dropped keypoints. Writes DIR/take_NNN.npz, DIR/index.json and DIR/README.md. "
         "The same --seed gives the same corpus. The output is free to redistribute (CC0-1.0).",
+        raw=False,
     )
     p.add_argument(
         "-o", "--out", required=True, metavar="DIR", help="output folder (new, empty, or a corpus)"

@@ -16,20 +16,18 @@ import argparse
 import time
 from pathlib import Path
 
+from robodance.cli.parsing import Commands
+
 DEMO_SECONDS = 12.0
 STEPS = 5
 
 
-def register(
-    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
-) -> None:
+def register(cmds: Commands) -> None:
     """Add ``robodance demo``."""
-    p = sub.add_parser(
+    p = cmds.add(
         "demo",
-        parents=[common],
-        help="generate, retarget, check and play a dance in simulation -> out/demo.mp4 (make demo)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "generate, retarget, check and play a dance in simulation -> out/demo.mp4 (make demo)",
+        __doc__,
     )
     p.add_argument(
         "-o", "--output", type=Path, default=Path("out"), help="output folder (default %(default)s)"

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from robodance.cli.parsing import Commands
 from robodance.errors import OutputError, UsageError
 from robodance.generate.presets import PRESETS
 from robodance.limits import BPM, DANCE_SECONDS, EVAL_SAMPLES
@@ -210,20 +211,18 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(
-    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
-) -> None:
+def register(cmds: Commands) -> None:
     """Add ``train``, ``export``, ``generate`` and ``evaluate``."""
-    p = sub.add_parser(
+    p = cmds.add(
         "train",
-        parents=[common],
-        help="train a generator model (needs torch)",
-        description="Train a dance generator on pose data; checkpoints, loss.csv and loss.png go to --out. "
+        "train a generator model (needs torch)",
+        "Train a dance generator on pose data; checkpoints, loss.csv and loss.png go to --out. "
         "For several processes or GPUs run it under torchrun. The learning-rate schedule (the preset's "
         "cosine decay, if any) is fixed over the epochs of the run's first call: --resume --epochs N "
         "with N above it trains the extra epochs at the schedule's final rate, and N below it stops "
         "part-way down the decay (a warning says so). Ctrl-C keeps the finished epochs and prints the "
         "command that resumes.",
+        raw=False,
     )
     p.add_argument(
         "--preset",
@@ -245,14 +244,12 @@ def register(
     )
     p.set_defaults(func=_train)
 
-    p = sub.add_parser("export", parents=[common], help="export a trained run to ONNX (needs torch)",
-                       description="Export a run's latest checkpoint as an ONNX step graph with its metadata.")  # fmt: skip
+    p = cmds.add("export", "export a trained run to ONNX (needs torch)", "Export a run's latest checkpoint as an ONNX step graph with its metadata.", raw=False)  # fmt: skip
     p.add_argument("run", help="run folder (or checkpoint file) written by `robodance train`")
     p.add_argument("-o", "--output", required=True, help="output .onnx file")
     p.set_defaults(func=_export)
 
-    p = sub.add_parser("generate", parents=[common], help="generate a dance as a pose sequence (no torch)",
-                       description="Generate dance with an ONNX generator model (default: the shipped one).")  # fmt: skip
+    p = cmds.add("generate", "generate a dance as a pose sequence (no torch)", "Generate dance with an ONNX generator model (default: the shipped one).", raw=False)  # fmt: skip
     p.add_argument("--model", help="ONNX model from `robodance export` (default: the shipped model)")
     p.add_argument("--seconds", type=float, help="length of the dance, s (required without --music)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -270,9 +267,8 @@ def register(
     add_generate_music_options(p)  # --music SONG [--thala --prior --laya --keep]: a dance to a song
     p.set_defaults(func=_generate)
 
-    p = sub.add_parser("evaluate", parents=[common], help="compare generator models with real dance (no torch)",
-                       description="FID_k, FID_g, Div_k, Div_g, jerk, bone-length consistency and next-frame "
-                       "accuracy of generated dance against real data, with the real-vs-real floor.")  # fmt: skip
+    p = cmds.add("evaluate", "compare generator models with real dance (no torch)", "FID_k, FID_g, Div_k, Div_g, jerk, bone-length consistency and next-frame "
+                       "accuracy of generated dance against real data, with the real-vs-real floor.", raw=False)  # fmt: skip
     p.add_argument(
         "--model", action="append", help="ONNX model (repeat to compare; default: the shipped model)"
     )

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from robodance.cli.parsing import Commands, add_port_options
 from robodance.errors import OutputError, RobodanceError, UsageError
 from robodance.limits import baud_arg
 
@@ -24,16 +25,14 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 
-def register(
-    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
-) -> None:
+def register(cmds: Commands) -> None:
     """Add ``scan``, ``doctor``, ``calibrate`` and ``vbus``."""
-    p = sub.add_parser(
+    p = cmds.add(
         "scan",
-        parents=[common],
-        help="list the Dynamixel servos on a serial port (IDs, models, firmware)",
-        description="PING the servos on a port at one or more baud rates. Without --ids a broadcast "
+        "list the Dynamixel servos on a serial port (IDs, models, firmware)",
+        "PING the servos on a port at one or more baud rates. Without --ids a broadcast "
         "PING is used (about 1 s per baud). Exit 0 when servos were found, 1 when none.",
+        raw=False,
     )
     p.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0")
     p.add_argument(
@@ -53,29 +52,25 @@ def register(
     p.add_argument("--overwrite", action="store_true", help="let --draft-config replace an existing file")
     p.set_defaults(func=run_scan)
 
-    p = sub.add_parser(
+    p = cmds.add(
         "doctor",
-        parents=[common],
-        help="check a servo bus against a robot config (IDs, models, voltage, errors, latency)",
-        description="Exit 0 when healthy, 1 when something needs fixing (each problem says how).",
+        "check a servo bus against a robot config (IDs, models, voltage, errors, latency)",
+        "Exit 0 when healthy, 1 when something needs fixing (each problem says how).",
+        raw=False,
     )
-    p.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0")
-    p.add_argument("--robot", required=True, help="robot name or config path")
-    p.add_argument("--baud", type=int, help="baud rate (default: the robot config's)")
+    add_port_options(p)
     p.add_argument("--reboot", action="store_true", help="REBOOT servos that report a hardware error")
     p.set_defaults(func=run_doctor)
 
-    p = sub.add_parser(
+    p = cmds.add(
         "calibrate",
-        parents=[common],
-        help="record zero offsets and directions into the robot config",
-        description="Torque stays off: move the joints by hand. Interactive by default (each joint to "
+        "record zero offsets and directions into the robot config",
+        "Torque stays off: move the joints by hand. Interactive by default (each joint to "
         "its zero, then a little in its positive direction); --from-current-pose takes the pose the "
         "robot is in as its home pose. The config keeps its comments.",
+        raw=False,
     )
-    p.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0")
-    p.add_argument("--robot", required=True, help="robot name or config path")
-    p.add_argument("--baud", type=int, help="baud rate (default: the robot config's)")
+    add_port_options(p)
     p.add_argument("--from-current-pose", action="store_true",
                    help="non-interactive: the robot stands in its home pose now")  # fmt: skip
     p.add_argument("--jog", action="store_true",
@@ -93,12 +88,12 @@ def register(
 
     from robodance.backends.vbus.faults import FAULT_HELP
 
-    p = sub.add_parser(
+    p = cmds.add(
         "vbus",
-        parents=[common],
-        help="serve a virtual Dynamixel bus for a robot on a pseudo-terminal",
-        description="The robot's servos, with their control tables, answer Protocol 2.0 on a pty "
+        "serve a virtual Dynamixel bus for a robot on a pseudo-terminal",
+        "The robot's servos, with their control tables, answer Protocol 2.0 on a pty "
         "until Ctrl-C. Point --port of play, scan, doctor and calibrate at the printed path.",
+        raw=False,
     )
     p.add_argument("--robot", default="robodancer", help="robot name or config path (default %(default)s)")
     p.add_argument(

@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from robodance.cli.parsing import Commands
 from robodance.errors import UsageError
 
 if TYPE_CHECKING:
@@ -64,27 +65,16 @@ def add_music_options(p: Any, *, bpm: bool = True) -> None:
     )
 
 
-def register(
-    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
-) -> None:
+def register(cmds: Commands) -> None:
     """Add ``robodance music`` and its subcommands."""
-    music = sub.add_parser(
-        "music",
-        parents=[common],
-        help="beats of a song, tap tempo, click tracks",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    msub = music.add_subparsers(dest="music_command", metavar="SUBCOMMAND", parser_class=type(music))
-    msub.required = True
+    music = cmds.add("music", "beats of a song, tap tempo, click tracks", __doc__)
+    msub = cmds.nested(music, "music_command", "SUBCOMMAND", required=True)
 
-    b = msub.add_parser(
+    b = msub.add(
         "beats",
-        parents=[common],
-        help="tempo, beats and sam of a WAV/MP3/OGG file",
-        description="Find the tempo, beats and thala cycle starts (sam) of a song.",
+        "tempo, beats and sam of a WAV/MP3/OGG file",
+        "Find the tempo, beats and thala cycle starts (sam) of a song.",
         epilog=_BEATS_EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     b.add_argument("file", type=Path, help="the song: WAV, MP3 or OGG")
     add_music_options(b)
@@ -92,23 +82,23 @@ def register(
     b.add_argument("--clicks", type=Path, help="write the song with clicks on the beats (.wav/.mp3/.ogg)")
     b.set_defaults(func=run_beats)
 
-    t = msub.add_parser(
+    t = msub.add(
         "tap",
-        parents=[common],
-        help="tap tempo: press Space or Enter on every beat",
-        description="Press Space or Enter on every beat, then q (or Ctrl-D) to finish; prints the tempo. "
+        "tap tempo: press Space or Enter on every beat",
+        "Press Space or Enter on every beat, then q (or Ctrl-D) to finish; prints the tempo. "
         "Lines holding a number are taken as tap times in seconds (for scripts).",
+        raw=False,
     )
     t.add_argument(
         "--reset-after", type=float, default=3.0, help="a pause longer than this (s) starts over (default 3)"
     )
     t.set_defaults(func=run_tap)
 
-    c = msub.add_parser(
+    c = msub.add(
         "click",
-        parents=[common],
-        help="write a click track or drum loop with a known beat grid",
-        description="Write a synthetic click track (or --drums loop) at a tempo and thala.",
+        "write a click track or drum loop with a known beat grid",
+        "Write a synthetic click track (or --drums loop) at a tempo and thala.",
+        raw=False,
     )
     c.add_argument("--bpm", type=_bpm, required=True, help="tempo, 30-300 BPM")
     c.add_argument("--thala", default="adi", help="thala whose sam and angas are accented (default adi)")

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from robodance.cli.parsing import Commands
 from robodance.errors import ChoreographyError, InfeasibleError, OutputError, UsageError
 from robodance.limits import DANCE_SECONDS, SPEED
 from robodance.robot.choreo import Choreography
@@ -26,16 +27,8 @@ DEFAULT_ROBOT = "robodancer"
 DEFAULT_SECONDS = 12.0
 
 
-def register(
-    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
-) -> None:
-    p = sub.add_parser(
-        "play",
-        parents=[common],
-        help="play a dance in simulation (--sim) or on Dynamixel servos (--port)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+def register(cmds: Commands) -> None:
+    p = cmds.add("play", "play a dance in simulation (--sim) or on Dynamixel servos (--port)", __doc__)
     p.add_argument(
         "file",
         nargs="?",

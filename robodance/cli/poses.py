@@ -19,6 +19,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from robodance.cli.parsing import Commands
 from robodance.errors import OutputError, UsageError
 from robodance.limits import FILTER_WINDOW, FPS
 
@@ -79,27 +80,18 @@ def _size(text: str) -> tuple[int, int]:
 # -- registration -------------------------------------------------------------------------------
 
 
-def register(
-    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
-) -> None:
+def register(cmds: Commands) -> None:
     """Add ``robodance poses ...``."""
-    p = sub.add_parser(
-        "poses",
-        parents=[common],
-        help="import, export, inspect, clean and show pose sequences",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    actions = p.add_subparsers(dest="poses_command", metavar="ACTION")
-    actions.required = True
+    p = cmds.add("poses", "import, export, inspect, clean and show pose sequences", __doc__)
+    actions = cmds.nested(p, "poses_command", "ACTION", required=True)
 
     # import
-    imp = actions.add_parser(
+    imp = actions.add(
         "import",
-        parents=[common],
-        help="OpenPose JSON folder or BVH -> pose file (.npz)",
-        description="Import OpenPose JSON (a folder of *_keypoints.json) or BVH motion capture into "
+        "OpenPose JSON folder or BVH -> pose file (.npz)",
+        "Import OpenPose JSON (a folder of *_keypoints.json) or BVH motion capture into "
         "the pose format. A folder of several BVH files (or OpenPose folders) needs -o a folder.",
+        raw=False,
     )
     imp.add_argument("src", type=Path, help="OpenPose folder, .bvh file, or a folder of them")
     imp.add_argument("-o", "--output", type=Path, required=True, help="output .npz (or a folder for many)")
@@ -147,28 +139,24 @@ def register(
     imp.set_defaults(func=cmd_import)
 
     # export
-    exp = actions.add_parser(
-        "export", parents=[common], help="pose file -> OpenPose JSON folder", description=cmd_export.__doc__
-    )
+    exp = actions.add("export", "pose file -> OpenPose JSON folder", cmd_export.__doc__, raw=False)
     exp.add_argument("input", type=Path, help="pose file (.npz)")
     exp.add_argument("--openpose", type=Path, required=True, metavar="DIR", help="output folder")
     exp.set_defaults(func=cmd_export)
 
     # info
-    inf = actions.add_parser(
-        "info", parents=[common], help="frames, fps, coverage per keypoint", description=cmd_info.__doc__
-    )
+    inf = actions.add("info", "frames, fps, coverage per keypoint", cmd_info.__doc__, raw=False)
     inf.add_argument("file", type=Path, help="pose file, BVH, OpenPose folder, or a folder of them")
     inf.add_argument("--json", action="store_true", help="print JSON instead of a table")
     inf.set_defaults(func=cmd_info)
 
     # clean
-    cl = actions.add_parser(
+    cl = actions.add(
         "clean",
-        parents=[common],
-        help="threshold, outliers, gap filling, smoothing, normalisation, resampling",
-        description="Clean a pose sequence. Steps run in this order: confidence threshold, outlier "
+        "threshold, outliers, gap filling, smoothing, normalisation, resampling",
+        "Clean a pose sequence. Steps run in this order: confidence threshold, outlier "
         "rejection, gap filling, smoothing, normalisation, resampling (see docs/poses.md).",
+        raw=False,
     )
     cl.add_argument(
         "input", type=Path, help="pose file (or anything `poses info` reads that holds one sequence)"
@@ -230,9 +218,7 @@ def register(
     cl.set_defaults(func=cmd_clean)
 
     # show
-    sh = actions.add_parser(
-        "show", parents=[common], help="stick-figure animation to MP4 or GIF", description=cmd_show.__doc__
-    )
+    sh = actions.add("show", "stick-figure animation to MP4 or GIF", cmd_show.__doc__, raw=False)
     sh.add_argument(
         "file", type=Path, help="pose file (or anything `poses info` reads that holds one sequence)"
     )

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from robodance.cli.parsing import Commands
 from robodance.errors import UsageError
 
 DEFAULT_ROBOT = "robodancer"
@@ -31,16 +32,10 @@ checks it against the config.
 """
 
 
-def register(
-    sub: argparse._SubParsersAction[argparse.ArgumentParser], common: argparse.ArgumentParser
-) -> None:
+def register(cmds: Commands) -> None:
     """Add ``retarget`` and ``robots``."""
-    p = sub.add_parser(
-        "retarget",
-        parents=[common],
-        help="keypoints (.npz, BVH, OpenPose JSON) -> a robot choreography (.chor.json)",
-        description=RETARGET_DOC,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = cmds.add(
+        "retarget", "keypoints (.npz, BVH, OpenPose JSON) -> a robot choreography (.chor.json)", RETARGET_DOC
     )
     p.add_argument(
         "poses", type=Path, help="pose sequence (.npz), or anything `robodance poses import` reads"
@@ -53,22 +48,14 @@ def register(
                    help="set a retarget option (repeatable); see docs/retargeting.md")  # fmt: skip
     p.set_defaults(func=run_retarget)
 
-    r = sub.add_parser(
-        "robots",
-        parents=[common],
-        help="list the built-in robots, or show one",
-        description=ROBOTS_DOC,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    rsub = r.add_subparsers(dest="robots_command", metavar="{list,show,init}")
-    rsub.add_parser("list", parents=[common], help="list the built-in robots (the default)")
-    show = rsub.add_parser("show", parents=[common], help="joints, limits and keypoints of one robot")
+    r = cmds.add("robots", "list the built-in robots, or show one", ROBOTS_DOC)
+    rsub = cmds.nested(r, "robots_command", "{list,show,init}")
+    rsub.add("list", "list the built-in robots (the default)", raw=False)
+    show = rsub.add("show", "joints, limits and keypoints of one robot", raw=False)
     show.add_argument("robot", help="robot name or config path")
     show.add_argument("--picture", type=Path, default=None, metavar="PNG",
                       help="also draw the robot at home from the front with its keypoints labelled")  # fmt: skip
-    init = rsub.add_parser(
-        "init", parents=[common], help="draft a robot config (TOML) from an MJCF as published"
-    )
+    init = rsub.add("init", "draft a robot config (TOML) from an MJCF as published", raw=False)
     init.add_argument("mjcf", type=Path, help="the robot's MJCF (e.g. a model collection's robot.xml)")
     init.add_argument("-o", "--output", type=Path, required=True, help="config to write (.toml)")
     init.add_argument("--name", default=None, help="robot name (default: the MJCF file's stem)")
