@@ -25,7 +25,6 @@ from robodance.pose.skeleton import index_of
 
 __all__ = ["VIEWS", "parse_views", "view_keypoints", "view_yaw"]
 
-F64 = npt.NDArray[np.float64]
 
 #: Named views: the orbit angle, degrees towards the performer's left, from the front camera.
 VIEWS: Final[dict[str, float]] = {"front": 0.0, "three-quarter": 45.0, "side": 90.0}
