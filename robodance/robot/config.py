@@ -27,6 +27,7 @@ from robodance._types import F64
 from robodance.errors import ConfigError
 from robodance.io import PathLike
 from robodance.pose.skeleton import KEYPOINT_NAMES
+from robodance.robot.datasheet import ServoSpec, parse_servo_spec
 
 __all__ = [
     "BusConfig",
@@ -41,6 +42,8 @@ __all__ = [
 ]
 
 StopPolicy = Literal["hold", "relax"]
+#: Where the torque budget takes a joint's servo physics (damping, armature, friction) from.
+ServoPhysicsSource = Literal["datasheet", "mjcf"]
 
 #: Dynamixel IDs 0-252 are valid; 253-255 are reserved (0xFE is broadcast).
 _MAX_SERVO_ID: Final[int] = 252
@@ -67,6 +70,12 @@ class JointConfig:
     zero_offset: int = 2048
     home: float = 0.0
     mjcf_joint: str = ""  # MJCF joint (and actuator) name; defaults to ``name``
+    #: Identical servos driving the joint together (a doubled shoulder): torque, back-EMF
+    #: damping, armature and friction add up.
+    servos: int = 1
+    #: The datasheet entry of the servo when ``servo_model`` names a board, not the servo (a
+    #: hobby servo behind an RD-PWM12: ``"MG90S"``); "" means ``servo_model``.
+    datasheet: str = ""
 
     @property
     def model_joint(self) -> str:
@@ -141,6 +150,12 @@ class RobotConfig:
     bus: BusConfig = field(default_factory=BusConfig)
     #: Free-form options of the retargeter (``[retarget]`` table), validated by it.
     retarget: Mapping[str, Any] = field(default_factory=dict)
+    #: "datasheet": the torque budget loads each joint with its servo's datasheet physics
+    #: (:mod:`robodance.robot.servos`); "mjcf": with the MJCF's damping, armature and friction
+    #: loss, which the robot's README says were identified for these servos.
+    servo_physics: ServoPhysicsSource = "datasheet"
+    #: Datasheets of servo models the built-in table lacks (``[servo_models.NAME]``).
+    servo_models: Mapping[str, ServoSpec] = field(default_factory=dict)
 
     @property
     def keypoint_sites(self) -> dict[str, str]:
@@ -214,19 +229,20 @@ _ROBOT_KEYS: Final = {
     "name": str, "description": str, "mjcf": str, "scene": str, "stop_policy": str,
     "control_rate": (int, float), "servo_lag": (int, float), "ramp_speed": (int, float), "keyframe": str,
     "base": str, "max_tilt": (int, float),
-    "protocol": int,
+    "protocol": int, "servo_physics": str,
 }  # fmt: skip
 _JOINT_REQUIRED: Final = {
     "name": str, "servo_id": int, "servo_model": str, "min": (int, float), "max": (int, float),
     "max_speed": (int, float), "max_accel": (int, float), "max_torque": (int, float),
 }  # fmt: skip
 _JOINT_OPTIONAL: Final = {
-    "direction": int, "zero_offset": int, "home": (int, float), "mjcf_joint": str,
+    "direction": int, "zero_offset": int, "home": (int, float), "mjcf_joint": str, "servos": int,
+    "datasheet": str,
 }  # fmt: skip
 _BUS_KEYS: Final = {
     "baud": int, "protocol": (int, float), "watchdog": (int, float), "return_delay": int,
 }  # fmt: skip
-_TOP_KEYS: Final = ("robot", "bus", "joints", "keypoints", "retarget")
+_TOP_KEYS: Final = ("robot", "bus", "joints", "keypoints", "retarget", "servo_models")
 
 
 def _where(src: str, ctx: str) -> str:
@@ -278,6 +294,10 @@ def _parse_joint(t: Mapping[str, Any], i: int, src: str) -> JointConfig:
     for key in ("max_speed", "max_accel", "max_torque"):
         if getattr(j, key) <= 0:
             raise ConfigError(f"{src}: {ctx}: {key} must be > 0, got {getattr(j, key)}")
+    if not 1 <= j.servos <= 8:
+        raise ConfigError(
+            f"{src}: {ctx}: servos must be 1-8 (identical servos driving the joint), got {j.servos}"
+        )
     return j
 
 
@@ -324,6 +344,11 @@ def parse_robot(data: Mapping[str, Any], *, path: Path | None = None) -> RobotCo
     stop = r.get("stop_policy", "hold")
     if stop not in ("hold", "relax"):
         raise ConfigError(f"{src}: [robot]: stop_policy must be 'hold' or 'relax', got {stop!r}")
+    if r.get("servo_physics", "datasheet") not in ("datasheet", "mjcf"):
+        raise ConfigError(
+            f"{src}: [robot]: servo_physics must be 'datasheet' or 'mjcf' (the MJCF's values were identified), "
+            f"got {r['servo_physics']!r}"
+        )
     if r.get("base", "free") not in ("free", "fixed"):
         raise ConfigError(f"{src}: [robot]: base must be 'free' or 'fixed', got {r['base']!r}")
     if not 0 < r.get("max_tilt", 0.35) <= math.pi:
@@ -372,6 +397,11 @@ def parse_robot(data: Mapping[str, Any], *, path: Path | None = None) -> RobotCo
     if not 0 <= bus.return_delay <= 508:
         raise ConfigError(f"{src}: [bus]: return_delay must be 0-508 µs, got {bus.return_delay}")
 
+    models_raw = data.get("servo_models", {})
+    if not isinstance(models_raw, Mapping):
+        raise ConfigError(f"{src}: [servo_models] must be a table of [servo_models.NAME] tables")
+    servo_models = {name: parse_servo_spec(name, t, src) for name, t in models_raw.items()}
+
     sites_raw = data.get("keypoints", {})
     keypoints = {kp: _parse_keypoint(kp, ref, src) for kp, ref in sites_raw.items()}
 
@@ -395,6 +425,8 @@ def parse_robot(data: Mapping[str, Any], *, path: Path | None = None) -> RobotCo
         ramp_speed=float(r.get("ramp_speed", 0.5)),
         bus=bus,
         retarget=dict(data.get("retarget", {})),
+        servo_physics=r.get("servo_physics", "datasheet"),
+        servo_models=servo_models,
     )
 
 

@@ -37,14 +37,12 @@ if TYPE_CHECKING:
 __all__ = ["Draft", "draft_config"]
 
 
-#: (stall torque N·m, no-load speed rad/s) of servo models a force range can be matched to.
 _STRAIGHT = np.radians(15.0)
-_SERVO_GUESSES: tuple[tuple[str, float, float], ...] = (
-    ("XL330-M288", 0.52, 10.8),
-    ("XL430-W250", 1.4, 5.97),
-    ("XM430-W350", 4.1, 4.82),
-    ("XM540-W270", 10.6, 4.6),
-)
+#: Servo models a force range can be matched to (their stall torque and no-load speed come from
+#: the datasheet table, robodance/robot/servo_models.toml).
+_SERVO_GUESSES: tuple[str, ...] = ("XL330-M288", "XL430-W250", "XM430-W350", "XM540-W270")
+#: rad/s: the no-load speed a draft assumes for a motor it cannot name.
+_UNKNOWN_SPEED = 4.0
 
 
 @dataclass(frozen=True)
@@ -178,10 +176,17 @@ def _moves(m: mujoco.MjModel, d: mujoco.MjData, joint: int, keypoints: dict[str,
 
 
 def _servo_guess(force: float) -> tuple[str, float, float]:
-    for name, stall, speed in _SERVO_GUESSES:
-        if abs(force - stall) <= 0.15 * stall:
-            return name, stall, speed
-    return "unknown", force if force > 0 else 1.0, 4.0
+    """(servo model, stall torque N·m, no-load speed rad/s) for an actuator's force range: a
+    datasheet model within 15 % of it, else ``motor-<force>Nm`` (the draft then writes a
+    ``[servo_models]`` entry for it that the user replaces with the motor's datasheet)."""
+    from robodance.robot.datasheet import datasheet_table
+
+    for name in _SERVO_GUESSES:
+        spec = datasheet_table()[name]
+        if abs(force - spec.stall_torque) <= 0.15 * spec.stall_torque:
+            return name, spec.stall_torque, spec.no_load_speed
+    stall = force if force > 0 else 1.0
+    return f"motor-{stall:g}Nm".replace(".", "_"), stall, _UNKNOWN_SPEED
 
 
 def draft_config(mjcf: Path, *, name: str | None = None) -> Draft:
@@ -249,6 +254,7 @@ def draft_config(mjcf: Path, *, name: str | None = None) -> Draft:
 
     joints, held, unranged = [], [], []
     entries: list[str] = []
+    unknown: dict[str, tuple[float, float]] = {}  # motors without a datasheet entry
     servo_id = 1
     for a in range(m.nu):
         if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
@@ -264,6 +270,8 @@ def draft_config(mjcf: Path, *, name: str | None = None) -> Draft:
         force = float(max(abs(m.actuator_forcerange[a]).max() if m.actuator_forcelimited[a] else 0.0,
                           abs(m.jnt_actfrcrange[j]).max() if m.jnt_actfrclimited[j] else 0.0))  # fmt: skip
         servo, stall, speed = _servo_guess(force)
+        if servo.startswith("motor-"):
+            unknown[servo] = (stall, speed)
         home = round(float(d.qpos[m.jnt_qposadr[j]]), 4)
         lines = [
             "[[joints]]",
@@ -304,6 +312,15 @@ def draft_config(mjcf: Path, *, name: str | None = None) -> Draft:
         text.append(f"# Not listed, held at the reference pose: {', '.join(held)}")
     text += [""]
     text += [e + "\n" for e in entries]
+    for servo, (stall, speed) in unknown.items():
+        text += [
+            f"[servo_models.{servo}]      # no datasheet model matched the force range: write your motor's",
+            f"stall_torque = {stall:g}         # N·m: the MJCF's force range",
+            f"no_load_speed = {speed * 60 / (2 * math.pi):.3g}        # rpm: a guess",
+            'source = "robots init draft: the MJCF force range and a guessed speed; replace with the datasheet"',
+            "assumed = true",
+            "",
+        ]
     text += ["[keypoints]"] + [f"{k} = {_fmt(m, v)}" for k, v in keypoints.items()] + [""]
     if not entries:
         raise ConfigError(f"{mjcf}: found no actuated arm joints to draft a config from")

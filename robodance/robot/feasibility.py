@@ -10,10 +10,11 @@ Five checks, each reported per joint (or geom pair) with the time it happens:
 * ``torque``: MuJoCo inverse dynamics (``mj_inverse``) of the trajectory against ``max_torque``
   (N·m). q is sampled at the control rate (linear interpolation, as played), v and a are the
   finite differences above at the choreography's frames, interpolated to the same instants. The
-  model's joint damping (the XL430's back-EMF, see ``sim/robodancer/README.md``), armature and
-  friction loss are part of the load, so this is the servo's torque-speed curve: near no-load
-  speed there is little torque left for gravity and acceleration. Contacts are disabled here
-  (collisions are their own check);
+  servo's own physics from its datasheet (:mod:`robodance.robot.servos`: back-EMF damping
+  ``τ_stall/ω_no-load``, reflected rotor inertia, gear friction against the motion) are part of
+  the load, not the generic values of the MJCF, so this is the servo's torque-speed curve: near
+  no-load speed there is little torque left for gravity and acceleration. Contacts are disabled
+  here (collisions are their own check);
 * ``collision``: self-collisions of the MJCF's collision geoms along the same samples (arm against
   torso or head, arm against arm), penetrating more than :data:`COLLISION_TOLERANCE`. Which geom
   pairs count and how their distance is measured is :mod:`robodance.robot.collision`, the
@@ -73,6 +74,8 @@ UNITS: Final[dict[str, str]] = {
 _POS_TOL: Final[float] = 2e-6
 #: Relative slack for speed, acceleration and torque (rounding of times and angles in the file).
 _REL_TOL: Final[float] = 1e-4
+#: rad/s: a joint slower than this is at rest (its gear friction holds, it does not load the motor).
+_MOVING: Final[float] = 1e-6
 #: Fraction of each limit that :func:`fix_choreography` aims for, so the fixed file keeps passing
 #: after the 1e-6 rounding of the file format.
 _FIX_MARGIN: Final[float] = 0.97
@@ -258,6 +261,8 @@ class _Dynamics:
     rm: RobotModel
     model: mujoco.MjModel
     data: mujoco.MjData
+    #: (J,) gear friction loss of each config joint, N·m (against the motion).
+    friction: F64 = field(default_factory=lambda: np.zeros(0))
     _pairs: tuple[list[tuple[int, int]], list[str]] | None = None
 
     @classmethod
@@ -265,10 +270,13 @@ class _Dynamics:
         import mujoco
 
         from robodance.robot.model import load_model
+        from robodance.robot.servos import apply_servo_physics
 
-        # The robot-only MJCF: no floor, so only self-contacts (and the stand) count.
+        # The robot-only MJCF: no floor, so only self-contacts (and the stand) count. Its config
+        # joints carry the servos' datasheet physics, not the MJCF's generic values.
         rm = load_model(robot, scene=False)
-        return cls(rm, rm.model, mujoco.MjData(rm.model))
+        phys = apply_servo_physics(rm.model, rm)
+        return cls(rm, rm.model, mujoco.MjData(rm.model), phys.friction)
 
     def samples(self, t: F64, q: F64, rate: float) -> tuple[F64, F64, F64, F64]:
         """Control-rate samples of the trajectory: times (K,), q, v, a (K, J), as played."""
@@ -289,12 +297,14 @@ class _Dynamics:
         return ts, interp(q), interp(v_fr), interp(a_fr)
 
     def torques(self, qs: F64, vs: F64, as_: F64) -> F64:
-        """(K, J) joint torques, N·m, that realise (q, v, a): ``mj_inverse`` with contacts off."""
+        """(K, J) joint torques, N·m, that realise (q, v, a): ``mj_inverse`` with contacts and
+        friction loss off, plus each joint's gear friction against its motion."""
         import mujoco
 
         m, d, rm = self.model, self.data, self.rm
         saved = m.opt.disableflags
         m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS
         out = np.empty_like(qs)
         try:
             mujoco.mj_resetData(m, d)
@@ -306,6 +316,8 @@ class _Dynamics:
                 out[k] = d.qfrc_inverse[rm.dof_adr]
         finally:
             m.opt.disableflags = saved
+        if self.friction.size:
+            out += self.friction * np.sign(np.where(np.abs(vs) > _MOVING, vs, 0.0))
         return out
 
     def collision_pairs(self) -> tuple[list[tuple[int, int]], list[str]]:
@@ -318,6 +330,27 @@ class _Dynamics:
             pairs = moving_pairs(self.model, collision_pairs(self.model), self.rm.dof_adr)
             self._pairs = (pairs, pair_names(self.model, pairs))
         return self._pairs
+
+    def clearance(self, qs: F64) -> F64:
+        """(K,) the smallest signed distance (m) of any counted pair at each pose, capped at 1 cm
+        (``inf`` when the robot has no pairs)."""
+        import mujoco
+
+        from robodance.robot.collision import PairSet, pair_distances
+
+        m, d, rm = self.model, self.data, self.rm
+        pairs, _ = self.collision_pairs()
+        out = np.full(len(qs), np.inf)
+        if not pairs:
+            return out
+        pair_set = PairSet(m, pairs)
+        mujoco.mj_resetData(m, d)
+        for k in range(len(qs)):
+            d.qpos[:] = rm.qpos(qs[k])
+            mujoco.mj_kinematics(m, d)
+            near = pair_set.near(d, 0.01)
+            out[k] = float(pair_distances(m, d, near, 0.01).min()) if near else 0.01
+        return out
 
     def penetrations(self, qs: F64) -> dict[str, F64]:
         """Geom pair -> (K,) penetration depth in m (0 where apart or within the tolerance), for
@@ -485,12 +518,25 @@ def _retime_kinematic(dt: F64, q: F64, robot: RobotConfig, margin: float) -> tup
 
 
 def fix_choreography(chor: Choreography, robot: RobotConfig) -> tuple[Choreography, list[str]]:
-    """Clamp positions into the limits and retime so speed, acceleration and torque hold.
+    """Change ``chor`` until it passes :func:`check_feasibility`: its output always does.
 
-    Retiming stretches the duration of the segments (frame to frame) that are too fast, leaving
-    the poses and their order unchanged; the result has explicit ``times``. Torque is retimed too
-    where MuJoCo and the MJCF are available and the excess is dynamic (gravity alone above the
-    limit cannot be fixed by going slower). Collisions are not changed.
+    1. positions are clamped into the limits;
+    2. where MuJoCo and the MJCF are available, poses that no timing can make feasible (a
+       self-collision, or gravity and gear friction alone above the torque limit, at a frame or
+       on the straight path to the next) are pulled toward ``home`` just as far as needed
+       (bisection on the blend), and the frames around what is still left are pulled further;
+    3. retiming stretches the segments (frame to frame) that are too fast for speed,
+       acceleration or the torque budget, leaving the poses and their order unchanged (the
+       result has explicit ``times``); a dynamic excess the local stretching does not remove
+       slows the whole dance until it is gone (as it slows, the torque tends to the static one,
+       which step 2 kept under the limit);
+    4. the result, rounded as the file format writes it, is checked; what is still left (it
+       has not happened on any robot or dance tried, `tests/robot/test_fix.py`) pulls the
+       frames around it toward home and goes round again, ending at ``home`` at worst.
+
+    Raises:
+        ConfigError: ``home`` itself is not feasible (a collision, or gravity above the torque
+            limit there): nothing can be pulled toward it.
 
     Returns:
         The fixed choreography (joints in robot order) and a human-readable list of the changes.
@@ -509,6 +555,124 @@ def fix_choreography(chor: Choreography, robot: RobotConfig) -> tuple[Choreograp
     t = chor.frame_times
     if len(t) < 2:
         return _with(chor, q, None, changes), changes
+    dyn = _fix_dynamics(robot, changes)
+    if dyn is not None:
+        q = _repair_poses(dyn, q, robot, changes)
+    # 4. what the file format's rounding or the samples between frames still let through
+    for round_ in range(_FIX_ROUNDS + 1):
+        final = list(changes)  # each retiming reports afresh
+        fixed = _retime(chor, t, q, robot, final, dyn)
+        report = check_feasibility(Choreography.from_json(fixed.to_json()), robot)
+        if report.ok:
+            return fixed, final
+        if round_ == _FIX_ROUNDS:
+            break
+        q = _pull_around(fixed, report, q, robot)
+        changes.append(f"pulled the frames around {len(report.violations)} remaining violations toward home")
+    changes.append("could not fix the dance otherwise: every frame at home")
+    final = list(changes)
+    return _retime(chor, t, np.tile(robot.home, (len(t), 1)), robot, final, dyn), final
+
+
+#: Rounds of step 4 of :func:`fix_choreography` before it ends at home.
+_FIX_ROUNDS: Final[int] = 8
+#: Gravity and gear friction may take this share of ``max_torque`` at rest (the rest is for motion).
+_STATIC_SHARE: Final[float] = 0.9 * _FIX_MARGIN
+#: rad: the straight path between two frames is checked at least this finely for collisions.
+_PATH_STEP: Final[float] = 0.02
+
+
+def _fix_dynamics(robot: RobotConfig, changes: list[str]) -> _Dynamics | None:
+    try:
+        dyn, skipped = _load_dynamics(robot, ("torque", "collision"))
+    except Exception as e:  # the check itself will report a broken model
+        log.debug("pose repair skipped: %s", e)
+        return None
+    if dyn is None:
+        changes.append(f"torque and collisions not fixed ({skipped['torque']})")
+    return dyn
+
+
+def _static_ok(dyn: _Dynamics, qs: F64, robot: RobotConfig) -> B:
+    """(K,) poses clear of self-collision whose gravity plus gear friction stays within
+    :data:`_STATIC_SHARE` of each joint's ``max_torque``."""
+    zero = np.zeros_like(qs)
+    tau = np.abs(dyn.torques(qs, zero, zero)) + dyn.friction
+    ok: B = np.all(tau <= _STATIC_SHARE * robot.max_torque, axis=1) & (dyn.clearance(qs) >= 0.0)
+    return ok
+
+
+def _path(q: F64) -> tuple[F64, npt.NDArray[np.int64]]:
+    """Poses along the straight segments between frames, at most :data:`_PATH_STEP` apart, and
+    the segment of each."""
+    pts, seg = [], []
+    for k in range(len(q) - 1):
+        n = max(1, math.ceil(float(np.max(np.abs(q[k + 1] - q[k]))) / _PATH_STEP))
+        s = np.arange(1, n)[:, None] / n
+        pts.append(q[k] + s * (q[k + 1] - q[k]))
+        seg.extend([k] * (n - 1))
+    if not pts:
+        return np.zeros((0, q.shape[1])), np.zeros(0, dtype=np.int64)
+    return np.vstack(pts), np.asarray(seg, dtype=np.int64)
+
+
+def _repair_poses(dyn: _Dynamics, q: F64, robot: RobotConfig, changes: list[str]) -> F64:
+    """Step 2 of :func:`fix_choreography`: blend the poses no timing can fix toward ``home``."""
+    from robodance.errors import ConfigError
+
+    home = robot.home
+    if not _static_ok(dyn, home[None, :], robot)[0]:
+        raise ConfigError(
+            f"{robot.path or robot.name}: the home pose is not feasible (a self-collision, or gravity above "
+            f"{_STATIC_SHARE:.0%} of max_torque there), so --fix cannot pull a dance toward it; fix home"
+        )
+    q = q.copy()
+    blend = np.ones(len(q))
+    bad = np.flatnonzero(~_static_ok(dyn, q, robot))
+    for k in bad:  # largest blend s in [0, 1] with home + s·(q − home) feasible, by bisection
+        lo, hi = 0.0, 1.0
+        for _ in range(10):
+            mid = 0.5 * (lo + hi)
+            if _static_ok(dyn, (home + mid * (q[k] - home))[None, :], robot)[0]:
+                lo = mid
+            else:
+                hi = mid
+        blend[k] = lo
+        q[k] = home + lo * (q[k] - home)
+    # The path between two good frames can still pass through the body or a heavy pose.
+    for _ in range(30):
+        pts, seg = _path(q)
+        if not len(pts):
+            break
+        off = np.unique(seg[~_static_ok(dyn, pts, robot)])
+        if not off.size:
+            break
+        for k in np.unique(np.concatenate([off, off + 1])):
+            blend[k] *= 0.5
+            q[k] = home + 0.5 * (q[k] - home)
+    n = int(np.count_nonzero(blend < 1.0))
+    if n:
+        changes.append(
+            f"pulled {n} of {len(q)} frames toward home (a self-collision, or gravity above the torque "
+            f"limit, at the frame or on its way; by up to {1.0 - float(blend.min()):.0%})"
+        )
+    return q
+
+
+def _pull_around(rounded: Choreography, report: FeasibilityReport, q: F64, robot: RobotConfig) -> F64:
+    """Step 4 of :func:`fix_choreography`: halve the frames around each violation toward home."""
+    q = q.copy()
+    t = rounded.frame_times
+    for v in report.violations:
+        a = int(np.clip(np.searchsorted(t, v.time, side="right") - 1, 0, len(t) - 1))
+        b = int(np.clip(np.searchsorted(t, v.end, side="left") + 1, 0, len(t) - 1))
+        q[a : b + 1] = robot.home + 0.5 * (q[a : b + 1] - robot.home)
+    return q
+
+
+def _retime(chor: Choreography, t: F64, q: F64, robot: RobotConfig, changes: list[str],
+            dyn: _Dynamics | None) -> Choreography:  # fmt: skip
+    """Step 3 of :func:`fix_choreography`: stretch segments until speed, acceleration and torque hold."""
     dt0 = np.diff(t)
     dt, f_speed, f_accel = _retime_kinematic(dt0.copy(), q, robot, _FIX_MARGIN)
     for name, f in (("speed", f_speed), ("acceleration", f_accel)):
@@ -517,26 +681,21 @@ def fix_choreography(chor: Choreography, robot: RobotConfig) -> tuple[Choreograp
             changes.append(
                 f"slowed {n} of {len(dt)} segments for {name} (up to {float(f.max()):.2f}× longer)"
             )
-    f_torque = _retime_torque(float(t[0]), dt, q, robot, changes)
+    f_torque = _retime_torque(float(t[0]), dt, q, robot, changes, dyn)
     if f_torque is not None:
         dt = f_torque
     new_t = np.concatenate([[t[0]], t[0] + np.cumsum(dt)])
     if np.allclose(new_t, t, rtol=0, atol=1e-9):
-        return _with(chor, q, chor.times, changes), changes  # not retimed: keep the timing as it was
+        return _with(chor, q, chor.times, changes)  # not retimed: keep the timing as it was
     changes.append(f"duration {t[-1] - t[0]:.2f} s -> {new_t[-1] - new_t[0]:.2f} s")
-    return _with(chor, q, new_t, changes), changes
+    return _with(chor, q, new_t, changes)
 
 
-def _retime_torque(t0: float, dt: F64, q: F64, robot: RobotConfig, changes: list[str]) -> F64 | None:
+def _retime_torque(t0: float, dt: F64, q: F64, robot: RobotConfig, changes: list[str],
+                   dyn: _Dynamics | None) -> F64 | None:  # fmt: skip
     """Stretch the segments where the torque limit is exceeded by dynamics (not gravity alone).
     Returns the new durations, or None when nothing was done (no MuJoCo, no MJCF, no excess)."""
-    try:
-        dyn, skipped = _load_dynamics(robot, ("torque",))
-    except Exception as e:  # the check itself will report a broken model
-        log.debug("torque retiming skipped: %s", e)
-        return None
     if dyn is None:
-        changes.append(f"torque not retimed ({skipped['torque']})")
         return None
     tmax = robot.max_torque * _FIX_MARGIN
     total = np.ones_like(dt)
@@ -561,6 +720,16 @@ def _retime_torque(t0: float, dt: F64, q: F64, robot: RobotConfig, changes: list
         dt = dt * s
         total *= s
         dt, _, _ = _retime_kinematic(dt, q, robot, _FIX_MARGIN)
+    else:
+        # The local stretching did not settle: slow the whole dance (dynamic torque falls toward
+        # the static one, which the pose repair kept under the limit).
+        for _ in range(40):
+            t = np.concatenate([[t0], t0 + np.cumsum(dt)])
+            ts, qs, vs, as_ = dyn.samples(t, q, robot.control_rate)
+            if not np.any(np.abs(dyn.torques(qs, vs, as_)) > tmax):
+                break
+            dt = dt * 1.25
+            total *= 1.25
     n = int(np.count_nonzero(total > 1.0 + 1e-9))
     if n:
         changes.append(

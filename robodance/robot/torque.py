@@ -2,8 +2,8 @@
 
 The feasibility checker computes each joint's torque with MuJoCo inverse dynamics of the played
 trajectory (``mj_inverse``, contacts off): ``τ = M(q)·a + b·v + c(q, v) + g(q) + friction``, where
-the joint damping ``b`` is the servo's back-EMF (``sim/robodancer/README.md``: damping =
-stall torque / no-load speed). At the config's top speed the damping alone takes most of the
+the joint damping ``b`` is the servo's back-EMF from its datasheet (:mod:`robodance.robot.servos`:
+damping = stall torque / no-load speed), as are the armature in ``M`` and the friction loss. At the config's top speed the damping alone takes most of the
 stall torque (robodancer: 0.235 N·m·s/rad · 4.75 rad/s = 1.12 of 1.4 N·m), so speed, acceleration
 and gravity share what is left, and the separate speed and acceleration limits are not enough.
 
@@ -47,15 +47,18 @@ class TorqueBudget:
     def __init__(self, rm: RobotModel, margin: float) -> None:
         import mujoco
 
+        from robodance.robot.servos import apply_servo_physics
+
         m: mujoco.MjModel = copy.copy(rm.model)
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
+        # The servos' datasheet physics (damping, armature, friction), as the checker uses them.
+        phys = apply_servo_physics(m, rm)
         self.model = m
         self.data = mujoco.MjData(m)
         self.rm = rm
-        dof = rm.dof_adr
-        self.friction = np.asarray(rm.model.dof_frictionloss[dof], dtype=np.float64)
-        self.damping = np.asarray(m.dof_damping[dof], dtype=np.float64)
+        self.friction = phys.friction
+        self.damping = phys.damping
         #: (J,) torque available to inertia, damping, gravity and Coriolis, N·m (≥ 5 % of the limit).
         self.available = np.maximum(
             margin * rm.config.max_torque - self.friction, 0.05 * rm.config.max_torque

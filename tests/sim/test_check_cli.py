@@ -76,16 +76,22 @@ def test_fix_writes_a_file_that_passes(cli, robot: RobotConfig) -> None:  # type
     assert code == 0, out
 
 
-def test_fix_that_cannot_fix_a_collision_exits_1(cli) -> None:  # type: ignore[no-untyped-def]
+def test_fix_moves_a_pose_out_of_a_collision(cli) -> None:  # type: ignore[no-untyped-def]
+    """Retiming cannot fix a self-collision; --fix pulls the pose toward home until it is clear."""
     robot = load_robot(TINYBOT)
     pose = np.zeros(robot.num_joints)
     pose[robot.index("right_roll")] = -0.9  # upper arm through the torso
     q = np.tile(pose, (30, 1))
     save_choreography("hit.chor.json", Choreography(robot.name, robot.joint_names, q, FPS))
+    code, out, _ = cli("check", "hit.chor.json", "--robot", TINYBOT)
+    assert code == 1 and "collision" in out.splitlines()[-1]
     code, out, _ = cli("check", "hit.chor.json", "--robot", TINYBOT, "--fix", "-o", "f.chor.json")
-    assert code == 1
-    assert "nothing to fix" in out and "collision" in out.splitlines()[-1]
-    assert Path("f.chor.json").is_file()
+    assert code == 0, out
+    assert "pulled 30 of 30 frames toward home" in out
+    code, out, _ = cli("check", "f.chor.json", "--robot", TINYBOT)
+    assert code == 0, out
+    roll = load_choreography("f.chor.json").positions[:, robot.index("right_roll")]
+    assert np.all((roll < 0) & (roll > -0.9))  # toward home (0), not all the way
 
 
 def test_checks_subset(cli) -> None:  # type: ignore[no-untyped-def]

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import sys
 
 import numpy as np
@@ -264,14 +265,50 @@ def test_fix_of_a_feasible_dance_changes_nothing(robot: RobotConfig) -> None:
     assert fixed.times is None and np.array_equal(fixed.positions, chor.positions)
 
 
-def test_fix_cannot_retime_gravity_and_says_so(robot: RobotConfig) -> None:
-    pose = _loaded_pose(robot)
-    bias = _gravity_torque(robot, pose)
+def _weakened(robot: RobotConfig, j: int, max_torque: float) -> RobotConfig:
+    weak = dataclasses.replace(robot.joints[j], max_torque=max_torque)
+    return dataclasses.replace(robot, joints=(*robot.joints[:j], weak, *robot.joints[j + 1 :]))
+
+
+def test_fix_pulls_a_pose_gravity_alone_overloads_toward_home(robot: RobotConfig) -> None:
+    """Retiming cannot fix gravity; --fix then moves the pose toward home just far enough."""
+    from robodance.robot.feasibility import _Dynamics
+    from tests.sim.dances import _contact_free
+
+    friction = _Dynamics.load(robot).friction
+    need_home = np.abs(_gravity_torque(robot, robot.home)) + friction
+    best, pose, j = 0.0, robot.home, 0
+    for k in range(robot.num_joints):  # the one-joint move whose gravity most outweighs home's
+        for angle in np.linspace(robot.lower[k], robot.upper[k], 13):
+            p = robot.home.copy()
+            p[k] = angle
+            gain = abs(float(_gravity_torque(robot, p)[k])) / (need_home[k] / 0.85)
+            if gain > best and _contact_free(robot, p):
+                best, pose, j = gain, p, k
+    assert best > 1.1, "no pose loads a joint more than home does"
+    limit = need_home[j] / 0.85 * math.sqrt(best)  # between what home needs and what the pose does
+    weak_robot = _weakened(robot, j, limit)
+    chor = hold(robot, 1.0, pose=pose)
+    assert check_feasibility(chor, weak_robot).counts()["torque"] > 0
+    fixed, changes = fix_choreography(chor, weak_robot)
+    assert any(c.startswith("pulled") and "gravity" in c for c in changes), changes
+    assert check_feasibility(Choreography.from_json(fixed.to_json()), weak_robot).ok
+    # toward home along the way back, not to it: the servo carries more than at home
+    moved = (fixed.positions[0] - robot.home) @ (pose - robot.home) / np.sum((pose - robot.home) ** 2)
+    assert 0.0 < moved < 1.0
+    np.testing.assert_allclose(fixed.positions[0], robot.home + moved * (pose - robot.home), atol=1e-6)
+    assert abs(_gravity_torque(robot, fixed.positions[0])[j]) > need_home[j] - friction[j] + 1e-3
+
+
+def test_fix_refuses_a_home_gravity_overloads(robot: RobotConfig) -> None:
+    from robodance.errors import ConfigError
+
+    bias = _gravity_torque(robot, robot.home)
     j = int(np.argmax(np.abs(bias)))
-    weak = dataclasses.replace(robot.joints[j], max_torque=0.5 * abs(float(bias[j])))
-    weak_robot = dataclasses.replace(robot, joints=(*robot.joints[:j], weak, *robot.joints[j + 1 :]))
-    _, changes = fix_choreography(hold(robot, 1.0, pose=pose), weak_robot)
-    assert any("gravity alone exceeds" in c for c in changes), changes
+    weak_robot = _weakened(robot, j, 0.5 * abs(float(bias[j])))
+    with pytest.raises(ConfigError, match="the home pose is not feasible") as e:
+        fix_choreography(hold(robot, 1.0, pose=_loaded_pose(robot)), weak_robot)
+    assert "\n" not in str(e.value)
 
 
 def test_wrong_joints_and_bad_checks(robot: RobotConfig) -> None:
@@ -302,7 +339,9 @@ def test_without_mujoco_only_kinematics(monkeypatch: pytest.MonkeyPatch, robot: 
     assert "not checked: torque, collision (mujoco is not installed" in rep.summary()
     assert "skipping the torque and collision checks" in caplog.text
     _, changes = fix_choreography(chor, robot)
-    assert changes == ["torque not retimed (mujoco is not installed: pip install 'robodance[sim]')"]
+    assert changes == [
+        "torque and collisions not fixed (mujoco is not installed: pip install 'robodance[sim]')"
+    ]
 
 
 def test_robot_without_mjcf_skips_dynamics(robot: RobotConfig) -> None:
