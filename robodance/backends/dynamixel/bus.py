@@ -279,6 +279,11 @@ class DxlBus:
         else:
             self.alerts.discard(dxl_id)
 
+    def _refused(self, dxl_id: int, what: str, error: int) -> BusError | None:
+        """The error of a status packet whose ERR byte refuses the instruction ``what``, if it does."""
+        bits = error & 0x7F
+        return BusError(f"servo {dxl_id} refused {what}: {CommError(bits).text}") if bits else None
+
     def read(self, dxl_id: int, item: ItemSpec, *, retries: int | None = None) -> int:
         """Read one register (value decoded, signed where it is)."""
         tries = retries or self.retries
@@ -288,11 +293,9 @@ class DxlBus:
                 data, result, error = self._ph.readTxRx(self._port, dxl_id, item.address, item.size)
             if result == sdk.COMM_SUCCESS:
                 self._note_alert(dxl_id, error)
-                if error & 0x7F:
-                    raise BusError(
-                        f"servo {dxl_id} refused to read {item.reg.value}({item.address}): "
-                        f"{CommError(error & 0x7F).text}"
-                    )
+                refused = self._refused(dxl_id, f"to read {item.reg.value}({item.address})", error)
+                if refused:
+                    raise refused
                 if len(data) >= item.size:
                     return item.decode(int.from_bytes(bytes(data[: item.size]), "little"))
                 last = "status packet too short (a stale answer?)"
@@ -313,11 +316,9 @@ class DxlBus:
                 result, error = self._ph.writeTxRx(self._port, dxl_id, item.address, item.size, raw)
             if result == sdk.COMM_SUCCESS:
                 self._note_alert(dxl_id, error)
-                if error & 0x7F:
-                    raise BusError(
-                        f"servo {dxl_id} refused {item.reg.value}({item.address}) = {value}: "
-                        f"{CommError(error & 0x7F).text}"
-                    )
+                refused = self._refused(dxl_id, f"{item.reg.value}({item.address}) = {value}", error)
+                if refused:
+                    raise refused
                 return
             last = self._comm(result)
         raise BusError(

@@ -41,15 +41,17 @@ class DxlBus1(DxlBus):
         #: Fault bits (Input Voltage, Overheating, Overload) of each servo's last status packet.
         self.faults: dict[int, int] = {}
 
-    def _note(self, dxl_id: int, error: int) -> None:
+    def _note_alert(self, dxl_id: int, error: int) -> None:
+        """Keep the fault bits of the servo's last status packet (1.0 has no Alert bit)."""
         bits = error & HARDWARE_BITS
         if bits:
             self.faults[dxl_id] = bits
         else:
             self.faults.pop(dxl_id, None)
 
-    def _refused(self, dxl_id: int, what: str, error: int) -> BusError:
-        return BusError(f"servo {dxl_id} refused {what}: {Error1.describe(error & _REFUSED)}")
+    def _refused(self, dxl_id: int, what: str, error: int) -> BusError | None:
+        bits = error & _REFUSED
+        return BusError(f"servo {dxl_id} refused {what}: {Error1.describe(bits)}") if bits else None
 
     def ping(self, dxl_id: int, *, retries: int | None = None) -> tuple[int, int] | None:
         """(Model Number, firmware version) of servo ``dxl_id``, or None if it does not answer.
@@ -65,7 +67,7 @@ class DxlBus1(DxlBus):
                 _, result, error = self._ph.txRxPacket(self._port, tx)
             if result != sdk.COMM_SUCCESS:
                 continue
-            self._note(dxl_id, error)
+            self._note_alert(dxl_id, error)
             try:
                 raw = self.read_raw(dxl_id, 0, 3, retries=1)
             except BusError:
@@ -90,9 +92,10 @@ class DxlBus1(DxlBus):
             with self._io(f"reading address {address} of servo {dxl_id}"):
                 data, result, error = self._ph.readTxRx(self._port, dxl_id, address, size)
             if result == sdk.COMM_SUCCESS:
-                self._note(dxl_id, error)
-                if error & _REFUSED:
-                    raise self._refused(dxl_id, f"to read address {address}", error)
+                self._note_alert(dxl_id, error)
+                refused = self._refused(dxl_id, f"to read address {address}", error)
+                if refused:
+                    raise refused
                 if len(data) >= size:
                     return bytes(data[:size])
                 last = "status packet too short"
@@ -107,25 +110,6 @@ class DxlBus1(DxlBus):
         """Read one register (value decoded)."""
         raw = self.read_raw(dxl_id, item.address, item.size, retries=retries)
         return item.decode(int.from_bytes(raw, "little"))
-
-    def write(self, dxl_id: int, item: ItemSpec, value: int, *, retries: int | None = None) -> None:
-        """Write one register and wait for the servo's status packet."""
-        tries = retries or self.retries
-        raw = list(item.encode(int(value)).to_bytes(item.size, "little"))
-        last = ""
-        for _ in range(tries):
-            with self._io(f"writing {item.reg.value}({item.address}) of servo {dxl_id}"):
-                result, error = self._ph.writeTxRx(self._port, dxl_id, item.address, item.size, raw)
-            if result == sdk.COMM_SUCCESS:
-                self._note(dxl_id, error)
-                if error & _REFUSED:
-                    raise self._refused(dxl_id, f"{item.reg.value}({item.address}) = {value}", error)
-                return
-            last = self._comm(result)
-        raise BusError(
-            f"servo {dxl_id} did not answer writing {item.reg.value}({item.address}) on {self.where()} "
-            f"after {tries} tries ({last}); check its cable, power and ID"
-        )
 
     def reboot(self, dxl_id: int) -> None:
         raise BusError(
@@ -150,7 +134,7 @@ class DxlBus1(DxlBus):
                 data, result, error = self._ph.readRx(self._port, dxl_id, size)
                 if result != sdk.COMM_SUCCESS:
                     break
-                self._note(dxl_id, error)
+                self._note_alert(dxl_id, error)
                 if not error & _REFUSED and len(data) >= size:
                     out[dxl_id] = bytes(data[:size])
         return out

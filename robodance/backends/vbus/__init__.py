@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from types import TracebackType
 
 import numpy as np
 
@@ -26,7 +25,7 @@ from robodance.backends.dynamixel.tables import Reg, load_model
 from robodance.backends.dynamixel.units import JointUnits
 from robodance.backends.vbus.engine import TorqueEvent, VirtualBus
 from robodance.backends.vbus.faults import FAULT_HELP, FaultPlan, parse_fault
-from robodance.backends.vbus.server import VBusServer
+from robodance.backends.vbus.server import ServedBus, VBusServer
 from robodance.backends.vbus.servo import BAUD_RATES, GoalWrite, VirtualServo
 from robodance.limits import check_baud
 from robodance.robot.config import RobotConfig
@@ -70,7 +69,7 @@ def servos_for_robot(
     return out
 
 
-class VBus:
+class VBus(ServedBus):
     """A virtual bus for ``robot``, served on a pty: :attr:`port` is what a client opens.
 
     Args:
@@ -111,10 +110,6 @@ class VBus:
             overwrite=overwrite,
         )
 
-    @property
-    def port(self) -> str:
-        return self.server.port
-
     def servo(self, dxl_id: int) -> VirtualServo:
         return self.bus.servos[dxl_id]
 
@@ -130,30 +125,9 @@ class VBus:
         """Torque Enable of every servo, by ID."""
         return {i: s.torque for i, s in self.bus.servos.items()}
 
-    def start(self) -> VBus:
-        self.server.start()
-        return self
-
-    def stop(self) -> None:
-        self.server.stop()
-
-    def __enter__(self) -> VBus:
-        return self.start()
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.stop()
-
-    # Fault API, callable at any time from another thread.
+    # Fault API (besides silence and overload), callable at any time from another thread.
     def unplug(self) -> None:
         self.server.unplug()
-
-    def silence(self, dxl_id: int) -> None:
-        self.server.silence(dxl_id)
-
-    def overload(self, dxl_id: int) -> None:
-        self.server.overload(dxl_id)
 
     def set_voltage(self, volts: float) -> None:
         self.server.set_voltage(volts)

@@ -27,7 +27,6 @@ import logging
 import math
 import os
 from collections.abc import Iterable
-from types import TracebackType
 from typing import Any, cast
 
 import numpy as np
@@ -46,7 +45,7 @@ from robodance.backends.dynamixel.protocol1 import (
 from robodance.backends.dynamixel.tables import ItemSpec, ModelSpec, Reg, load_model
 from robodance.backends.dynamixel.units import JointUnits
 from robodance.backends.vbus.faults import FaultPlan
-from robodance.backends.vbus.server import VBusServer
+from robodance.backends.vbus.server import ServedBus, VBusServer
 from robodance.backends.vbus.servo import GoalWrite
 from robodance.robot.config import RobotConfig
 
@@ -332,7 +331,7 @@ def servos1_for_robot(
     return out
 
 
-class VBus1:
+class VBus1(ServedBus):
     """A Protocol 1.0 virtual bus for ``robot`` on a pty (the same faults and timing as
     :class:`robodance.backends.vbus.VBus`, served by :class:`VBusServer` with a 1.0 parser)."""
 
@@ -357,10 +356,6 @@ class VBus1:
         )
         self.server._parser = cast(Any, Packet1Parser())
 
-    @property
-    def port(self) -> str:
-        return self.server.port
-
     def servo(self, dxl_id: int) -> VirtualServo1:
         return self.bus.servos[dxl_id]
 
@@ -370,24 +365,3 @@ class VBus1:
 
     def torques(self) -> dict[int, bool]:
         return {i: s.torque for i, s in self.bus.servos.items()}
-
-    def start(self) -> VBus1:
-        self.server.start()
-        return self
-
-    def stop(self) -> None:
-        self.server.stop()
-
-    def __enter__(self) -> VBus1:
-        return self.start()
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.stop()
-
-    def silence(self, dxl_id: int) -> None:
-        self.server.silence(dxl_id)
-
-    def overload(self, dxl_id: int) -> None:
-        self.server.overload(dxl_id)

@@ -26,13 +26,14 @@ import tty
 from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
+from typing import Self
 
 from robodance.backends.dynamixel.protocol import PacketParser
 from robodance.backends.vbus.engine import Reply, VirtualBus
 from robodance.backends.vbus.faults import FaultPlan
 from robodance.errors import OutputError
 
-__all__ = ["VBusServer"]
+__all__ = ["ServedBus", "Serves", "VBusServer"]
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +46,25 @@ _SPEEDS: dict[int, int] = {
 }  # fmt: skip
 
 
-class VBusServer:
+class Serves:
+    """``with`` starts and always stops (the server, and the buses served by one)."""
+
+    def start(self) -> Self:
+        raise NotImplementedError
+
+    def stop(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self) -> Self:
+        return self.start()
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.stop()
+
+
+class VBusServer(Serves):
     """Serve ``bus`` on a new pty until :meth:`stop`.
 
     Args:
@@ -102,7 +121,7 @@ class VBusServer:
         """Seconds since the server started (the servos' clock)."""
         return time.perf_counter() - self._t0
 
-    def start(self) -> VBusServer:
+    def start(self) -> Self:
         self._master, self._slave = pty.openpty()
         tty.setraw(self._slave)
         self.port = self._pty_name = os.ttyname(self._slave)
@@ -157,14 +176,6 @@ class VBusServer:
                 # Only our own link: someone may have put another file there since.
                 if self.link.is_symlink() and os.readlink(self.link) == self._pty_name:
                     self.link.unlink()
-
-    def __enter__(self) -> VBusServer:
-        return self.start()
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.stop()
 
     # --- fault API (thread-safe) --------------------------------------------------------------
 
@@ -313,3 +324,28 @@ class VBusServer:
             except OSError:
                 return
             self._bus_free = t
+
+
+class ServedBus(Serves):
+    """What a virtual bus of either protocol (:class:`~robodance.backends.vbus.VBus`,
+    :class:`~robodance.backends.vbus.protocol1.VBus1`) does through its :class:`VBusServer`."""
+
+    server: VBusServer
+
+    @property
+    def port(self) -> str:
+        return self.server.port
+
+    def start(self) -> Self:
+        self.server.start()
+        return self
+
+    def stop(self) -> None:
+        self.server.stop()
+
+    # Fault API, callable at any time from another thread.
+    def silence(self, dxl_id: int) -> None:
+        self.server.silence(dxl_id)
+
+    def overload(self, dxl_id: int) -> None:
+        self.server.overload(dxl_id)
