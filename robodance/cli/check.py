@@ -19,7 +19,9 @@ from robodance.limits import SPEED
 
 
 def register(cmds: Commands) -> None:
-    p = cmds.add("check", "check a choreography against the robot's limits (and fix it with --fix)", __doc__)
+    p = cmds.command(
+        "check", "check a choreography against the robot's limits (and fix it with --fix)", __doc__
+    )
     p.add_argument("file", type=Path, help="choreography (.chor.json) or ensemble (.ensemble.toml)")
     p.add_argument("--robot", help="robot name or config path (default: the choreography's robot)")
     p.add_argument(

@@ -35,7 +35,7 @@ it passes `robodance check`.
 
 
 def register(cmds: Commands) -> None:
-    p = cmds.add(
+    p = cmds.command(
         "compose",
         "a score (.score.toml) of adavus, improvisation and clips -> a dance (.npz or .chor.json)",
         __doc__,
@@ -51,7 +51,7 @@ def register(cmds: Commands) -> None:
     p.add_argument("--plot", type=Path, help="also draw the timeline (sections, beats, traces) as a PNG")
     p.set_defaults(func=run_compose)
 
-    e = cmds.add(
+    e = cmds.command(
         "edit",
         "cut, keep, concat, loop, mirror, speed, retime or insert a dance (.npz or .chor.json)",
         EDIT_DOC,

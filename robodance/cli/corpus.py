@@ -12,7 +12,7 @@ log = logging.getLogger("robodance")
 
 def register(cmds: Commands) -> None:
     """Add the ``corpus`` command."""
-    p = cmds.add(
+    p = cmds.command(
         "corpus",
         "synthesise Bharatanatyam-like pose data (no camera needed)",
         "Synthesise Bharatanatyam-like upper-body dance as pose files: adavu families set to "

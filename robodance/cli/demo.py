@@ -24,7 +24,7 @@ STEPS = 5
 
 def register(cmds: Commands) -> None:
     """Add ``robodance demo``."""
-    p = cmds.add(
+    p = cmds.command(
         "demo",
         "generate, retarget, check and play a dance in simulation -> out/demo.mp4 (make demo)",
         __doc__,

@@ -213,7 +213,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 def register(cmds: Commands) -> None:
     """Add ``train``, ``export``, ``generate`` and ``evaluate``."""
-    p = cmds.add(
+    p = cmds.command(
         "train",
         "train a generator model (needs torch)",
         "Train a dance generator on pose data; checkpoints, loss.csv and loss.png go to --out. "
@@ -244,12 +244,12 @@ def register(cmds: Commands) -> None:
     )
     p.set_defaults(func=_train)
 
-    p = cmds.add("export", "export a trained run to ONNX (needs torch)", "Export a run's latest checkpoint as an ONNX step graph with its metadata.", raw=False)  # fmt: skip
+    p = cmds.command("export", "export a trained run to ONNX (needs torch)", "Export a run's latest checkpoint as an ONNX step graph with its metadata.", raw=False)  # fmt: skip
     p.add_argument("run", help="run folder (or checkpoint file) written by `robodance train`")
     p.add_argument("-o", "--output", required=True, help="output .onnx file")
     p.set_defaults(func=_export)
 
-    p = cmds.add("generate", "generate a dance as a pose sequence (no torch)", "Generate dance with an ONNX generator model (default: the shipped one).", raw=False)  # fmt: skip
+    p = cmds.command("generate", "generate a dance as a pose sequence (no torch)", "Generate dance with an ONNX generator model (default: the shipped one).", raw=False)  # fmt: skip
     p.add_argument("--model", help="ONNX model from `robodance export` (default: the shipped model)")
     p.add_argument("--seconds", type=float, help="length of the dance, s (required without --music)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -267,7 +267,7 @@ def register(cmds: Commands) -> None:
     add_generate_music_options(p)  # --music SONG [--thala --prior --laya --keep]: a dance to a song
     p.set_defaults(func=_generate)
 
-    p = cmds.add("evaluate", "compare generator models with real dance (no torch)", "FID_k, FID_g, Div_k, Div_g, jerk, bone-length consistency and next-frame "
+    p = cmds.command("evaluate", "compare generator models with real dance (no torch)", "FID_k, FID_g, Div_k, Div_g, jerk, bone-length consistency and next-frame "
                        "accuracy of generated dance against real data, with the real-vs-real floor.", raw=False)  # fmt: skip
     p.add_argument(
         "--model", action="append", help="ONNX model (repeat to compare; default: the shipped model)"

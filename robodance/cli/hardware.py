@@ -27,7 +27,7 @@ log = logging.getLogger(__name__)
 
 def register(cmds: Commands) -> None:
     """Add ``scan``, ``doctor``, ``calibrate`` and ``vbus``."""
-    p = cmds.add(
+    p = cmds.command(
         "scan",
         "list the Dynamixel servos on a serial port (IDs, models, firmware)",
         "PING the servos on a port at one or more baud rates. Without --ids a broadcast "
@@ -52,7 +52,7 @@ def register(cmds: Commands) -> None:
     p.add_argument("--overwrite", action="store_true", help="let --draft-config replace an existing file")
     p.set_defaults(func=run_scan)
 
-    p = cmds.add(
+    p = cmds.command(
         "doctor",
         "check a servo bus against a robot config (IDs, models, voltage, errors, latency)",
         "Exit 0 when healthy, 1 when something needs fixing (each problem says how).",
@@ -62,7 +62,7 @@ def register(cmds: Commands) -> None:
     p.add_argument("--reboot", action="store_true", help="REBOOT servos that report a hardware error")
     p.set_defaults(func=run_doctor)
 
-    p = cmds.add(
+    p = cmds.command(
         "calibrate",
         "record zero offsets and directions into the robot config",
         "Torque stays off: move the joints by hand. Interactive by default (each joint to "
@@ -88,7 +88,7 @@ def register(cmds: Commands) -> None:
 
     from robodance.backends.vbus.faults import FAULT_HELP
 
-    p = cmds.add(
+    p = cmds.command(
         "vbus",
         "serve a virtual Dynamixel bus for a robot on a pseudo-terminal",
         "The robot's servos, with their control tables, answer Protocol 2.0 on a pty "

@@ -67,10 +67,10 @@ def add_music_options(p: Any, *, bpm: bool = True) -> None:
 
 def register(cmds: Commands) -> None:
     """Add ``robodance music`` and its subcommands."""
-    music = cmds.add("music", "beats of a song, tap tempo, click tracks", __doc__)
+    music = cmds.command("music", "beats of a song, tap tempo, click tracks", __doc__)
     msub = cmds.nested(music, "music_command", "SUBCOMMAND", required=True)
 
-    b = msub.add(
+    b = msub.command(
         "beats",
         "tempo, beats and sam of a WAV/MP3/OGG file",
         "Find the tempo, beats and thala cycle starts (sam) of a song.",
@@ -82,7 +82,7 @@ def register(cmds: Commands) -> None:
     b.add_argument("--clicks", type=Path, help="write the song with clicks on the beats (.wav/.mp3/.ogg)")
     b.set_defaults(func=run_beats)
 
-    t = msub.add(
+    t = msub.command(
         "tap",
         "tap tempo: press Space or Enter on every beat",
         "Press Space or Enter on every beat, then q (or Ctrl-D) to finish; prints the tempo. "
@@ -94,7 +94,7 @@ def register(cmds: Commands) -> None:
     )
     t.set_defaults(func=run_tap)
 
-    c = msub.add(
+    c = msub.command(
         "click",
         "write a click track or drum loop with a known beat grid",
         "Write a synthetic click track (or --drums loop) at a tempo and thala.",

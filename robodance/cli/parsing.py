@@ -19,7 +19,7 @@ class Commands:
         self.sub = sub
         self.common = common
 
-    def add(
+    def command(
         self, name: str, help: str, description: str | None = None, *, raw: bool = True, **kw: Any
     ) -> argparse.ArgumentParser:
         """Add subcommand ``name``. ``raw`` keeps the description's (and epilog's) own line breaks;

@@ -28,7 +28,7 @@ DEFAULT_SECONDS = 12.0
 
 
 def register(cmds: Commands) -> None:
-    p = cmds.add("play", "play a dance in simulation (--sim) or on Dynamixel servos (--port)", __doc__)
+    p = cmds.command("play", "play a dance in simulation (--sim) or on Dynamixel servos (--port)", __doc__)
     p.add_argument(
         "file",
         nargs="?",

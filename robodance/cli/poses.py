@@ -82,11 +82,11 @@ def _size(text: str) -> tuple[int, int]:
 
 def register(cmds: Commands) -> None:
     """Add ``robodance poses ...``."""
-    p = cmds.add("poses", "import, export, inspect, clean and show pose sequences", __doc__)
+    p = cmds.command("poses", "import, export, inspect, clean and show pose sequences", __doc__)
     actions = cmds.nested(p, "poses_command", "ACTION", required=True)
 
     # import
-    imp = actions.add(
+    imp = actions.command(
         "import",
         "OpenPose JSON folder or BVH -> pose file (.npz)",
         "Import OpenPose JSON (a folder of *_keypoints.json) or BVH motion capture into "
@@ -139,19 +139,19 @@ def register(cmds: Commands) -> None:
     imp.set_defaults(func=cmd_import)
 
     # export
-    exp = actions.add("export", "pose file -> OpenPose JSON folder", cmd_export.__doc__, raw=False)
+    exp = actions.command("export", "pose file -> OpenPose JSON folder", cmd_export.__doc__, raw=False)
     exp.add_argument("input", type=Path, help="pose file (.npz)")
     exp.add_argument("--openpose", type=Path, required=True, metavar="DIR", help="output folder")
     exp.set_defaults(func=cmd_export)
 
     # info
-    inf = actions.add("info", "frames, fps, coverage per keypoint", cmd_info.__doc__, raw=False)
+    inf = actions.command("info", "frames, fps, coverage per keypoint", cmd_info.__doc__, raw=False)
     inf.add_argument("file", type=Path, help="pose file, BVH, OpenPose folder, or a folder of them")
     inf.add_argument("--json", action="store_true", help="print JSON instead of a table")
     inf.set_defaults(func=cmd_info)
 
     # clean
-    cl = actions.add(
+    cl = actions.command(
         "clean",
         "threshold, outliers, gap filling, smoothing, normalisation, resampling",
         "Clean a pose sequence. Steps run in this order: confidence threshold, outlier "
@@ -218,7 +218,7 @@ def register(cmds: Commands) -> None:
     cl.set_defaults(func=cmd_clean)
 
     # show
-    sh = actions.add("show", "stick-figure animation to MP4 or GIF", cmd_show.__doc__, raw=False)
+    sh = actions.command("show", "stick-figure animation to MP4 or GIF", cmd_show.__doc__, raw=False)
     sh.add_argument(
         "file", type=Path, help="pose file (or anything `poses info` reads that holds one sequence)"
     )

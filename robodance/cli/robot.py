@@ -34,7 +34,7 @@ checks it against the config.
 
 def register(cmds: Commands) -> None:
     """Add ``retarget`` and ``robots``."""
-    p = cmds.add(
+    p = cmds.command(
         "retarget", "keypoints (.npz, BVH, OpenPose JSON) -> a robot choreography (.chor.json)", RETARGET_DOC
     )
     p.add_argument(
@@ -48,14 +48,14 @@ def register(cmds: Commands) -> None:
                    help="set a retarget option (repeatable); see docs/retargeting.md")  # fmt: skip
     p.set_defaults(func=run_retarget)
 
-    r = cmds.add("robots", "list the built-in robots, or show one", ROBOTS_DOC)
+    r = cmds.command("robots", "list the built-in robots, or show one", ROBOTS_DOC)
     rsub = cmds.nested(r, "robots_command", "{list,show,init}")
-    rsub.add("list", "list the built-in robots (the default)", raw=False)
-    show = rsub.add("show", "joints, limits and keypoints of one robot", raw=False)
+    rsub.command("list", "list the built-in robots (the default)", raw=False)
+    show = rsub.command("show", "joints, limits and keypoints of one robot", raw=False)
     show.add_argument("robot", help="robot name or config path")
     show.add_argument("--picture", type=Path, default=None, metavar="PNG",
                       help="also draw the robot at home from the front with its keypoints labelled")  # fmt: skip
-    init = rsub.add("init", "draft a robot config (TOML) from an MJCF as published", raw=False)
+    init = rsub.command("init", "draft a robot config (TOML) from an MJCF as published", raw=False)
     init.add_argument("mjcf", type=Path, help="the robot's MJCF (e.g. a model collection's robot.xml)")
     init.add_argument("-o", "--output", type=Path, required=True, help="config to write (.toml)")
     init.add_argument("--name", default=None, help="robot name (default: the MJCF file's stem)")
