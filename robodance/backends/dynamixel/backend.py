@@ -30,12 +30,12 @@ import math
 import numpy as np
 
 from robodance._types import F64
-from robodance.backends.base import Connects, JointState
+from robodance.backends.base import JointState
+from robodance.backends.dynamixel.backend_base import ServoBackend
 from robodance.backends.dynamixel.bus import DxlBus, ReadResult
 from robodance.backends.dynamixel.common import format_ids, latency_timer, no_servo_answered
 from robodance.backends.dynamixel.group import ServoGroup, decode
-from robodance.backends.dynamixel.tables import ModelSpec, Reg, load_model, model_by_number
-from robodance.backends.dynamixel.units import JointUnits
+from robodance.backends.dynamixel.tables import ModelSpec, Reg
 from robodance.errors import BusError, ConfigError, PortLost
 from robodance.robot.config import RobotConfig, StopPolicy
 
@@ -54,7 +54,7 @@ _GROUP_REGS = (
 )  # fmt: skip
 
 
-class DynamixelBackend(Connects):
+class DynamixelBackend(ServoBackend):
     """Dynamixel servos of ``robot`` on serial port ``port``. See the module docstring.
 
     Args:
@@ -65,8 +65,6 @@ class DynamixelBackend(Connects):
         status_rate: Hz of the slow reads (velocity, current, voltage, temperature, watchdog).
         fast_sync_read: Use Fast Sync Read where the firmware has it (False: always Sync Read).
     """
-
-    realtime = True
 
     def __init__(
         self,
@@ -82,20 +80,14 @@ class DynamixelBackend(Connects):
             raise ConfigError(
                 f"{robot.path}: [bus] protocol {robot.bus.protocol}: only Protocol 2.0 is supported"
             )
-        self.robot = robot
-        self.name = f"dynamixel {port}"
-        self.joint_names = robot.joint_names
-        self.ids = [j.servo_id for j in robot.joints]
-        self.models: list[ModelSpec] = [load_model(j.servo_model) for j in robot.joints]
-        self.units = JointUnits.for_robot(robot)
-        self.min_ticks, self.max_ticks = self.units.limits_ticks(robot.lower, robot.upper)
-        for j, m, lo, hi in zip(robot.joints, self.models, self.min_ticks, self.max_ticks, strict=True):
-            if lo < 0 or hi > m.resolution - 1:
-                raise ConfigError(
-                    f"{robot.path}: joint {j.name} (servo {j.servo_id}): limits [{j.min}, {j.max}] rad map to "
-                    f"ticks [{lo}, {hi}], outside the servo's 0-{m.resolution - 1} in Position mode; "
-                    "check zero_offset and direction (robodance calibrate)"
-                )
+        super().__init__(
+            robot, DxlBus(port, baud or robot.bus.baud, retries=retries), f"dynamixel {port}", status_rate
+        )
+        self._check_tick_limits(
+            [m.resolution - 1 for m in self.models],
+            "the servo's 0-{top} in Position mode",
+            " (robodance calibrate)",
+        )
         for reg in _GROUP_REGS:  # group reads and writes need one address for all servos
             addrs = {(m[reg].address, m[reg].size) for m in self.models}
             if len(addrs) > 1:
@@ -103,41 +95,17 @@ class DynamixelBackend(Connects):
                     f"{robot.path}: the servo models {', '.join(sorted({m.name for m in self.models}))} "
                     f"keep {reg.value} at different addresses; robodance drives one layout per bus"
                 )
-        self.bus = DxlBus(port, baud or robot.bus.baud, retries=retries)
         #: False when some servo reports no position (hobby servos on the RD-PWM12 board): then
         #: Present Position is the board's guess and the start pose is unknown (play does not ramp
         #: from it; the board makes its own slow first move).
         self.start_pose_known = all(m.position_feedback for m in self.models)
         self.servos = ServoGroup(self.bus, self.ids, self.models, self.joint_names)
-        self.slow_every = max(1, round(robot.control_rate / status_rate))
         self._want_fast = fast_sync_read
-        self._armed = False
-        self._stopped: StopPolicy | None = None
-        self._ticks = 0
         n = len(self.ids)
-        self._slow: dict[str, F64 | None] = {
-            "velocities": None, "currents": None, "voltages": None, "temperatures": None,
-        }  # fmt: skip
         self._last_q = np.zeros(n)
         self._alerted: set[int] = set()
-        self.firmware: dict[int, int] = {}
-        #: Torque was turned on at some point (so a fault needs a stop).
-        self.was_armed = False
-        #: The first failure of the last :meth:`stop`, if it could not reach every servo.
-        self.stop_error: str | None = None
-        #: Servos the last :meth:`stop` could not reach (their Bus Watchdog stops them).
-        self.unreached: list[int] = []
 
     # --- connect ----------------------------------------------------------------------------
-
-    def open_checked(self) -> None:
-        """Open the port and check every servo answers as its model. Writes nothing."""
-        self.bus.open()
-        try:
-            self._check_servos()
-        except BaseException:
-            self.bus.close()
-            raise
 
     def connect(self) -> None:
         self.open_checked()
@@ -157,26 +125,7 @@ class DynamixelBackend(Connects):
             )  # fmt: skip
 
     def _check_servos(self) -> None:
-        missing: list[int] = []
-        wrong: list[str] = []
-        for dxl_id, spec in zip(self.ids, self.models, strict=True):
-            found = self.bus.ping(dxl_id)
-            if found is None:
-                missing.append(dxl_id)
-                continue
-            number, fw = found
-            self.firmware[dxl_id] = fw
-            if number != spec.number:
-                other = model_by_number(number)
-                what = (
-                    f"{other.name} (model {number})"
-                    if other
-                    else f"model number {number} (no robodance table)"
-                )
-                wrong.append(
-                    f"{self.servos.label(dxl_id)} answers as {what}, but {self.robot.path or self.robot.name} says "
-                    f"{spec.name} (model {spec.number}); fix its servo_model or the servo's ID"
-                )
+        missing, wrong = self._ping_models()
         where = self.bus.where()
         problems = []
         if missing and len(missing) == len(self.ids):
@@ -218,15 +167,7 @@ class DynamixelBackend(Connects):
 
     def _configure(self) -> None:
         bus = self.bus
-        for dxl_id, spec in zip(self.ids, self.models, strict=True):
-            # A servo at Status Return Level < 2 would not acknowledge the writes below (and at
-            # level 0 not even this read: then it is set blind, as it answers nothing anyway).
-            try:
-                level = bus.read(dxl_id, spec[Reg.STATUS_RETURN_LEVEL], retries=1)
-            except BusError:
-                level = 0
-            if level < 2:
-                bus.write_no_reply(dxl_id, spec[Reg.STATUS_RETURN_LEVEL], 2)
+        self._acknowledge_writes()
         holding = [i for i, s in zip(self.ids, self.models, strict=True) if bus.read(i, s[Reg.TORQUE_ENABLE])]
         rdt = round(self.robot.bus.return_delay / 2)
         eeprom: list[tuple[int, ModelSpec, list[tuple[Reg, int]]]] = []
@@ -443,26 +384,6 @@ class DynamixelBackend(Connects):
                 except BusError as e:
                     failures.append(str(e))
                     unreached.append(dxl_id)
-        self._armed = policy == "hold"
-        self.unreached = sorted(set(unreached))
-        self.stop_error = failures[0] if failures else None
-        if failures:
-            raise BusError(
-                f"stop ({policy}) incomplete: {failures[0]}"
-                + (f" (and {len(failures) - 1} more)" if len(failures) > 1 else "")
-                + "; unreachable servos stop on their own through the Bus Watchdog"
-            )
-        log.info("stopped: %s", "holding the pose (torque on)" if policy == "hold" else "torque off")
-
-    def close(self) -> None:
-        """Stop by the config's policy if the loop did not, then release the port. Never raises
-        for an unreachable robot (logged; the Bus Watchdog is the last line)."""
-        try:
-            if self._armed and self._stopped is None and self.bus.is_open:
-                try:
-                    self.stop(self.robot.stop_policy)
-                except BusError as e:
-                    log.error("%s", e)
-        finally:
-            self._armed = False
-            self.bus.close()
+        self._stop_report(
+            policy, failures, unreached, "unreachable servos stop on their own through the Bus Watchdog"
+        )

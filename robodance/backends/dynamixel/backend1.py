@@ -32,16 +32,15 @@ from __future__ import annotations
 
 import logging
 import math
-from types import TracebackType
 
 import numpy as np
 
 from robodance._types import F64
 from robodance.backends.base import JointState
+from robodance.backends.dynamixel.backend_base import ServoBackend
 from robodance.backends.dynamixel.bus1 import DxlBus1
 from robodance.backends.dynamixel.protocol1 import Error1
-from robodance.backends.dynamixel.tables import ModelSpec, Reg, load_model, model_by_number
-from robodance.backends.dynamixel.units import JointUnits
+from robodance.backends.dynamixel.tables import Reg
 from robodance.errors import BusError, ConfigError
 from robodance.robot.config import RobotConfig, StopPolicy
 
@@ -60,7 +59,7 @@ def _format_ids(ids: list[int]) -> str:
     return ", ".join(str(i) for i in sorted(ids))
 
 
-class Dynamixel1Backend:
+class Dynamixel1Backend(ServoBackend):
     """Protocol 1.0 servos of ``robot`` on serial port ``port``. See the module doc.
 
     Args:
@@ -71,7 +70,7 @@ class Dynamixel1Backend:
         status_rate: Hz of the slow reads.
     """
 
-    realtime = True
+    bus: DxlBus1
 
     def __init__(
         self,
@@ -84,56 +83,22 @@ class Dynamixel1Backend:
     ) -> None:
         if robot.bus.protocol != 1.0:
             raise ConfigError(f"{robot.path}: the robot speaks Protocol {robot.bus.protocol:g}, not 1.0")
-        self.robot = robot
-        self.name = f"dynamixel (protocol 1.0) {port}"
-        self.joint_names = robot.joint_names
-        self.ids = [j.servo_id for j in robot.joints]
-        self.models: list[ModelSpec] = [load_model(j.servo_model) for j in robot.joints]
+        super().__init__(
+            robot,
+            DxlBus1(port, baud or robot.bus.baud, retries=retries),
+            f"dynamixel (protocol 1.0) {port}",
+            status_rate,
+        )
         two = sorted({m.name for m in self.models if m.protocol != 1})
         if two:
             raise ConfigError(
                 f"{robot.path}: protocol = 1, but {', '.join(two)} {'are' if len(two) > 1 else 'is a'} Protocol 2.0 "
                 "model(s); a bus speaks one protocol"
             )
-        self.units = JointUnits.for_robot(robot)
-        self.min_ticks, self.max_ticks = self.units.limits_ticks(robot.lower, robot.upper)
-        for j, m, lo, hi in zip(robot.joints, self.models, self.min_ticks, self.max_ticks, strict=True):
-            if lo < 0 or hi > m.position_max:
-                raise ConfigError(
-                    f"{robot.path}: joint {j.name} (servo {j.servo_id}): limits [{j.min}, {j.max}] rad map to ticks "
-                    f"[{lo}, {hi}], outside the {m.name}'s 0-{m.position_max}; check zero_offset and direction"
-                )
-        self.bus = DxlBus1(port, baud or robot.bus.baud, retries=retries)
+        self._check_tick_limits([m.position_max for m in self.models], "the {model}'s 0-{top}", "")
         self.bulk = all(m.bulk_read for m in self.models)
-        self.slow_every = max(1, round(robot.control_rate / status_rate))
-        self._armed = False
-        self._stopped: StopPolicy | None = None
-        self._ticks = 0
-        self._slow: dict[str, F64 | None] = {
-            "velocities": None,
-            "currents": None,
-            "voltages": None,
-            "temperatures": None,
-        }
-        self.firmware: dict[int, int] = {}
-        self.was_armed = False
-        #: Servos the last :meth:`stop` could not reach (no watchdog stops them: cut the power).
-        self.unreached: list[int] = []
-        #: The first failure of the last :meth:`stop`, if any.
-        self.stop_error: str | None = None
-
-    def _label(self, dxl_id: int) -> str:
-        return f"servo {dxl_id} ({self.joint_names[self.ids.index(dxl_id)]})"
 
     # --- connect ------------------------------------------------------------------------------
-
-    def open_checked(self) -> None:
-        self.bus.open()
-        try:
-            self._check_servos()
-        except BaseException:
-            self.bus.close()
-            raise
 
     def connect(self) -> None:
         self.open_checked()
@@ -150,25 +115,7 @@ class Dynamixel1Backend:
         )
 
     def _check_servos(self) -> None:
-        missing, wrong = [], []
-        for dxl_id, spec in zip(self.ids, self.models, strict=True):
-            found = self.bus.ping(dxl_id)
-            if found is None:
-                missing.append(dxl_id)
-                continue
-            number, fw = found
-            self.firmware[dxl_id] = fw
-            if number != spec.number:
-                other = model_by_number(number)
-                what = (
-                    f"{other.name} (model {number})"
-                    if other
-                    else f"model number {number} (no robodance table)"
-                )
-                wrong.append(
-                    f"{self._label(dxl_id)} answers as {what}, but {self.robot.path or self.robot.name} says "
-                    f"{spec.name} (model {spec.number}); fix its servo_model or the servo's ID"
-                )
+        missing, wrong = self._ping_models()
         problems = []
         where = self.bus.where()
         if missing and len(missing) == len(self.ids):
@@ -178,7 +125,7 @@ class Dynamixel1Backend:
             )
         elif missing:
             problems.append(
-                f"{', '.join(self._label(i) for i in missing)} did not answer on {where}: check cable, power, ID and baud"
+                f"{', '.join(self.label(i) for i in missing)} did not answer on {where}: check cable, power, ID and baud"
             )
         problems += wrong
         if problems:
@@ -191,20 +138,14 @@ class Dynamixel1Backend:
             raise BusError(
                 f"hardware error {when}: "
                 + "; ".join(
-                    f"{self._label(i)}: {Error1.describe(v)}" for i, v in sorted(self.bus.faults.items())
+                    f"{self.label(i)}: {Error1.describe(v)}" for i, v in sorted(self.bus.faults.items())
                 )
                 + "; remove the cause, then power-cycle the servos"
             )
 
     def _configure(self) -> None:
         bus = self.bus
-        for dxl_id, spec in zip(self.ids, self.models, strict=True):
-            try:
-                level = bus.read(dxl_id, spec[Reg.STATUS_RETURN_LEVEL], retries=1)
-            except BusError:
-                level = 0
-            if level < 2:
-                bus.write_no_reply(dxl_id, spec[Reg.STATUS_RETURN_LEVEL], 2)
+        self._acknowledge_writes()
         rdt = round(self.robot.bus.return_delay / 2)
         for k, (dxl_id, spec, _j) in enumerate(zip(self.ids, self.models, self.robot.joints, strict=True)):
             if bus.read(dxl_id, spec[Reg.TORQUE_ENABLE]):
@@ -253,7 +194,7 @@ class Dynamixel1Backend:
             back = self.bus.read(dxl_id, spec[Reg.GOAL_POSITION])
             if back != ticks[k]:
                 raise BusError(
-                    f"{self._label(dxl_id)}: goal reads back {back}, not {ticks[k]}: refusing torque"
+                    f"{self.label(dxl_id)}: goal reads back {back}, not {ticks[k]}: refusing torque"
                 )
             self.bus.write(dxl_id, spec[Reg.MOVING_SPEED], self.moving_speed(k))
             self.bus.write(dxl_id, spec[Reg.TORQUE_LIMIT], self.torque_limit(k))
@@ -283,7 +224,7 @@ class Dynamixel1Backend:
             silent = [i for i in self.ids if i not in out]
             if silent:
                 raise BusError(
-                    f"{', '.join(self._label(i) for i in silent)} went silent on {self.bus.where()} "
+                    f"{', '.join(self.label(i) for i in silent)} went silent on {self.bus.where()} "
                     f"(no answer to BULK_READ after {self.bus.retries} tries): check cable and power"
                 )
             return out
@@ -291,7 +232,7 @@ class Dynamixel1Backend:
 
     def _faults(self) -> tuple[str, ...]:
         return tuple(
-            f"{self._label(i)}: {Error1.describe(v)}"
+            f"{self.label(i)}: {Error1.describe(v)}"
             for i, v in sorted(self.bus.faults.items())
             if i in self.ids
         )
@@ -356,33 +297,6 @@ class Dynamixel1Backend:
                 if "lost the serial port" in str(e):
                     unreached = list(self.ids)
                     break
-        self.unreached = sorted(set(unreached))
-        self.stop_error = failures[0] if failures else None
-        self._armed = policy == "hold"
-        if failures:
-            raise BusError(
-                f"stop ({policy}) incomplete: {failures[0]}"
-                + (f" (and {len(failures) - 1} more)" if len(failures) > 1 else "")
-                + "; Protocol 1.0 servos have no watchdog: switch the servo power off"
-            )
-        log.info("stopped: %s", "holding the pose (torque on)" if policy == "hold" else "torque off")
-
-    def close(self) -> None:
-        try:
-            if self._armed and self._stopped is None and self.bus.is_open:
-                try:
-                    self.stop(self.robot.stop_policy)
-                except BusError as e:
-                    log.error("%s", e)
-        finally:
-            self._armed = False
-            self.bus.close()
-
-    def __enter__(self) -> Dynamixel1Backend:
-        self.connect()
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
+        self._stop_report(
+            policy, failures, unreached, "Protocol 1.0 servos have no watchdog: switch the servo power off"
+        )
