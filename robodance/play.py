@@ -42,6 +42,7 @@ from robodance.telemetry import Telemetry
 
 __all__ = [
     "Clock",
+    "DanceSource",
     "NullClock",
     "PlayReport",
     "WallClock",
@@ -58,6 +59,20 @@ log = logging.getLogger(__name__)
 #: how close its estimate must come to the first pose before the dance starts, rad.
 _BLIND_START_SPEED = 0.5
 _BLIND_SETTLED = 0.01
+
+
+class DanceSource(Protocol):
+    """What the loop plays: a :class:`~robodance.robot.choreo.Choreography`, or a stream whose
+    frames are made while it plays (``robodance live``). ``duration`` is read at every tick (a
+    stream's grows, or is infinite until it knows its end); ``sample`` is called with
+    nondecreasing times and never beyond ``duration``."""
+
+    @property
+    def robot(self) -> str: ...
+    @property
+    def duration(self) -> float: ...
+    def sample(self, t: float) -> F64: ...
+    def reorder(self, joint_names: tuple[str, ...]) -> DanceSource: ...
 
 
 class Clock(Protocol):
@@ -255,7 +270,7 @@ def _extra(state: JointState) -> dict[str, F64 | None]:
 
 
 def play(
-    chor: Choreography,
+    chor: Choreography | DanceSource,
     robot: RobotConfig,
     backend: Backend,
     *,
@@ -270,7 +285,7 @@ def play(
     """Play ``chor`` on ``backend`` (already connected). See the module docstring.
 
     Args:
-        chor: The choreography; its joints must be exactly the robot's.
+        chor: The choreography (or a :class:`DanceSource`); its joints must be exactly the robot's.
         robot: Limits, control rate, lag, ramp speed and stop policy.
         backend: A connected backend.
         speed: Tempo factor: 2.0 dances twice as fast (limits still apply).
@@ -365,9 +380,9 @@ def play(
                         < _BLIND_SETTLED
                     ):
                         break
-            end = chor.duration
             k = 0
             while not stopper.requested:
+                end = chor.duration  # a stream's end moves while it plays
                 t_dance = start_time + k * dt * speed
                 if t_dance > end + 1e-9:
                     break

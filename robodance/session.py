@@ -29,7 +29,7 @@ import numpy.typing as npt
 
 from robodance._types import F64, U8
 from robodance.errors import BusError, OutputError
-from robodance.play import PlayReport, play, session_signals
+from robodance.play import DanceSource, PlayReport, play, session_signals
 
 if TYPE_CHECKING:
     from robodance.backends.base import JointState
@@ -85,6 +85,8 @@ class SimOptions:
         views: What the video shows, one row per view (``robodance.pose.views.VIEWS``: front,
             three-quarter, side), each with the dancer from the same view beside the robot when
             ``poses`` are given (from their 3-D keypoints; 2-D poses are front only).
+        recorder: The telemetry to append to (default: a new one); a caller that adds its own
+            series while the dance plays (``robodance live``) passes its own.
     """
 
     record: Path | None = None
@@ -99,6 +101,7 @@ class SimOptions:
     audio: tuple[npt.NDArray[np.float32], int] | None = None
     caption: Callable[[float], str] | None = None
     views: tuple[str, ...] = ("front",)
+    recorder: Telemetry | None = None
 
 
 @dataclass
@@ -114,12 +117,15 @@ class SimResult:
     snapshot: U8 | None  # the frame at ``snapshot_at`` (a copy), if asked for
 
 
-def simulate(chor: Choreography, robot: RobotConfig, options: SimOptions | None = None) -> SimResult:
+def simulate(
+    chor: Choreography | DanceSource, robot: RobotConfig, options: SimOptions | None = None
+) -> SimResult:
     """Play ``chor`` (already checked) on ``robot`` in MuJoCo, as ``options`` say (default: no
     video, no viewer, at the dance's tempo). The telemetry is saved to
     ``options.telemetry_path`` also when the play fails."""
     from robodance.backends.record import PlayRecorder, ViewerSync
     from robodance.backends.sim import SimBackend
+    from robodance.robot.choreo import Choreography
     from robodance.robot.safety import clamp
     from robodance.telemetry import Telemetry
 
@@ -130,7 +136,7 @@ def simulate(chor: Choreography, robot: RobotConfig, options: SimOptions | None 
     backend = SimBackend(robot, realtime=viewer)
     if opt.from_first_pose:
         backend.reset(clamp(chor.reorder(robot.joint_names).sample(robot.servo_lag * speed), robot))
-    tel = Telemetry(robot.joint_names)
+    tel = opt.recorder if opt.recorder is not None else Telemetry(robot.joint_names)
     recorder: PlayRecorder | None = None
     sync: ViewerSync | None = None
     width, height = size[0] * (2 if poses is not None else 1), size[1] * len(opt.views)
@@ -153,7 +159,11 @@ def simulate(chor: Choreography, robot: RobotConfig, options: SimOptions | None 
 
                 song_cb: Any = start_song
             frame_times = (
-                chor.frame_times if poses is not None and poses.num_frames == chor.num_frames else None
+                chor.frame_times
+                if isinstance(chor, Choreography)
+                and poses is not None
+                and poses.num_frames == chor.num_frames
+                else None
             )
             recorder = PlayRecorder(backend, writer, tel, size=size, fps=VIDEO_FPS, poses=poses, speed=speed,
                                     frame_times=frame_times, snapshot_at=opt.snapshot_at,
@@ -224,6 +234,7 @@ class PortOptions:
         plot: Where the plot of commanded versus measured angles goes (``.png``).
         song: A decoded song (:class:`~robodance.music.audio.Audio`) played on the sound card,
             started on the first dance tick, or None.
+        recorder: The telemetry to append to (default: a new one), as in :class:`SimOptions`.
     """
 
     port: str
@@ -233,6 +244,7 @@ class PortOptions:
     speed: float = 1.0
     go_home: bool = False
     song: Any = None
+    recorder: Telemetry | None = None
 
 
 @dataclass
@@ -287,7 +299,7 @@ def music_clock(song: Any, telemetry: Telemetry) -> Iterator[dict[str, Any]]:
         yield {"clock": clock, "on_tick": song_starter(clock, telemetry.phase, PHASES.index("dance"))}
 
 
-def play_on_port(chor: Choreography, robot: RobotConfig, options: PortOptions) -> PortResult:
+def play_on_port(chor: Choreography | DanceSource, robot: RobotConfig, options: PortOptions) -> PortResult:
     """Play ``chor`` (already checked feasible) on the servos at ``options.port``.
 
     Ctrl-C or SIGTERM stops the robot by its stop policy and returns (``report.stop_reason``
@@ -302,7 +314,7 @@ def play_on_port(chor: Choreography, robot: RobotConfig, options: PortOptions) -
         return _play_on_port(chor, robot, options)
 
 
-def _play_on_port(chor: Choreography, robot: RobotConfig, opt: PortOptions) -> PortResult:
+def _play_on_port(chor: Choreography | DanceSource, robot: RobotConfig, opt: PortOptions) -> PortResult:
     from robodance.backends.dynamixel.backend import DynamixelBackend
     from robodance.telemetry import Telemetry
 
@@ -313,7 +325,7 @@ def _play_on_port(chor: Choreography, robot: RobotConfig, opt: PortOptions) -> P
         backend = Dynamixel1Backend(robot, opt.port, baud=opt.baud)
     else:
         backend = DynamixelBackend(robot, opt.port, baud=opt.baud)
-    tel = Telemetry(robot.joint_names)
+    tel = opt.recorder if opt.recorder is not None else Telemetry(robot.joint_names)
     saved = ""
     try:
         with backend, music_clock(opt.song, tel) as music:

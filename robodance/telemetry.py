@@ -40,6 +40,9 @@ class Telemetry:
     events: list[tuple[float, str]] = field(default_factory=list)
     #: Wall-clock period of each tick in s (for jitter statistics); empty in simulated time.
     periods: list[float] = field(default_factory=list)
+    #: Named scalar series a front end adds while it plays (``robodance live``: the look-ahead
+    #: margin, tempo, ...), any length each; saved in the NPZ as ``series_<name>``.
+    series: dict[str, list[float]] = field(default_factory=dict)
 
     def append(self, t: float, phase: str, commanded: F64, measured: F64,
                extra: dict[str, F64 | None] | None = None) -> None:  # fmt: skip
@@ -72,6 +75,8 @@ class Telemetry:
             "event_text": np.array([e[1] for e in self.events]),
             "periods": np.array(self.periods, dtype=np.float64),
         }
+        for key, series in self.series.items():
+            out[f"series_{key}"] = np.array(series, dtype=np.float64)
         for name, values in self.channels.items():
             if len(values) == len(self.t):
                 out[name] = np.array(values, dtype=np.float64).reshape(-1, j)

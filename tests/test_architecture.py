@@ -32,6 +32,20 @@ ALLOWED: dict[str, set[str]] = {
     "play": {"errors", "backends", "limits", "robot", "telemetry"},
     "compose": {"errors", "io", "limits", "progress", "pose", "robot", "retarget", "generate", "music"},
     "session": {"errors", "io", "limits", "backends", "music", "play", "pose", "robot", "telemetry", "video"},
+    "live": {
+        "errors",
+        "io",
+        "limits",
+        "progress",
+        "pose",
+        "robot",
+        "retarget",
+        "generate",
+        "music",
+        "play",
+        "session",
+        "telemetry",
+    },
 }
 #: Leaves under everything, importable from any layer: the numpy array aliases (numpy only).
 FOUNDATION = {"_types"}

@@ -37,6 +37,7 @@ __all__ = [
     "DEFAULT_MODEL",
     "META_FORMAT",
     "META_VERSION",
+    "FrameStream",
     "Generator",
     "ModelInfo",
     "decode_array",
@@ -323,53 +324,24 @@ class Generator:
 
     def _roll_frame_lstm(self, r: _Rollout) -> tuple[F32, int]:
         """The frame LSTM's ``r.n`` frames, its state warmed up on the prime: (frames, clipped frames)."""
-        raw_prime, prime_beats, beat_arr, n = r.raw_prime, r.prime_beats, r.beat_arr, r.n
-        rng, temperature, sigma_scale, held = r.rng, r.temperature, r.sigma_scale, r.held
-        codec = self.codec
-        assert codec.vel_scale is not None
-        d, md, nmix = codec.dim, codec.mdn_dim, self.preset.mixtures
-        alpha = codec.anchor
-        raw_prime = raw_prime[-MAX_PRIME_FRAMES:]
-        prime_beats = prime_beats[-len(raw_prime) :]
-        cond_p = beat_features(prime_beats) if codec.cond_dim else None
-        xs = codec.frame_inputs(raw_prime, cond_p)
-        state = np.zeros(self._shapes["state"], np.float32)
-        params = np.zeros((1, 1), np.float32)
-        for t in range(len(xs)):
-            params, state = self._run({"x": xs[t : t + 1], "state": state})
-        cond = beat_features(beat_arr) if codec.cond_dim else None
-        offset, scale, vel_scale = (
-            codec.offset.astype(np.float64),
-            codec.scale.astype(np.float64),
-            codec.vel_scale,
-        )
-        pos = raw_prime[-1].astype(np.float64)
-        out = np.empty((n, d), np.float32)
-        x = np.zeros((1, codec.input_dim), np.float32)
-        clipped = 0
-        for i in range(n):
-            y = mdn.sample_one(params[0], md, nmix, rng, temperature, sigma_scale)
-            new = pos + y[:d] * vel_scale
-            if alpha > 0:
-                # Complementary filter: the integrated velocity, pulled toward the predicted position.
-                new = (1.0 - alpha) * new + alpha * (y[d:] * scale + offset)
-            z = (new - offset) / scale
-            if np.abs(z).max() > CLIP_STD:
-                clipped += 1
-                z = np.clip(z, -CLIP_STD, CLIP_STD)
-                new = z * scale + offset
-            if held is not None:
-                new[held[0]] = held[1]
-                z = (new - offset) / scale
-            v = (new - pos) / vel_scale
-            pos = new
-            out[i] = pos
-            x[0, :d] = z
-            x[0, d : 2 * d] = v
-            if cond is not None:
-                x[0, 2 * d :] = cond[i]
-            params, state = self._run({"x": x, "state": state})
-        return out, clipped
+        stream = FrameStream(self, r.raw_prime, r.prime_beats, r.rng, held=r.held)
+        out = stream.step(r.beat_arr, r.temperature, r.sigma_scale)
+        return out, stream.clipped
+
+    def stream(self, seed: int, prime: PoseSequence | None = None, hold: Sequence[int] = ()) -> FrameStream:
+        """A :class:`FrameStream` of a frame-LSTM model, warmed up on ``prime`` (default: a built-in
+        prime chosen by ``seed``): frames on demand, the LSTM state carried between calls. The
+        same seed and the same calls give the frames :meth:`generate` makes in one go."""
+        if self.codec.spec.name != "frame_lstm":
+            raise UsageError(
+                f"{self.info.name}: a {self.codec.spec.name!r} model cannot stream; live dancing needs a "
+                "frame_lstm model (the default preset)"
+            )
+        if not isinstance(seed, int | np.integer) or seed < 0:
+            raise UsageError(f"seed must be a whole number >= 0, got {seed}")
+        rng = np.random.default_rng(seed)
+        raw_prime, prime_beats, _ = self._prime_raw(prime, rng)
+        return FrameStream(self, raw_prime, prime_beats, rng, held=self._held_dims(hold, raw_prime))
 
     def _held_dims(self, hold: Sequence[int], raw_prime: F32) -> tuple[npt.NDArray[np.intp], F64] | None:
         """Feature columns (joint kind: keypoint rows) of the held keypoints and their values."""
@@ -508,6 +480,96 @@ class Generator:
                 pred[t + 1] = codec.decode(mdn.top_mean(params[0], d, 1))
             valid[1:] = True
         return codec.to_keypoints(pred), valid
+
+
+class FrameStream:
+    """The frame LSTM stepped on demand: :meth:`step` makes the next frames, the state carried.
+
+    :meth:`snapshot` and :meth:`restore` save and put back everything the next frame depends on
+    (LSTM state, last position, the random generator), so a caller can try frames and take them
+    back (the live look-ahead resamples a window that fails its check). Made by
+    :meth:`Generator.stream`.
+    """
+
+    def __init__(self, gen: Generator, raw_prime: F32, prime_beats: F64, rng: np.random.Generator, *,
+                 held: tuple[npt.NDArray[np.intp], F64] | None = None) -> None:  # fmt: skip
+        codec = gen.codec
+        assert codec.vel_scale is not None
+        self.gen = gen
+        self.rng = rng
+        self.held = held
+        self.clipped = 0
+        raw_prime = raw_prime[-MAX_PRIME_FRAMES:]
+        prime_beats = prime_beats[-len(raw_prime) :]
+        cond_p = beat_features(prime_beats) if codec.cond_dim else None
+        xs = codec.frame_inputs(raw_prime, cond_p)
+        state = np.zeros(gen._shapes["state"], np.float32)
+        params = np.zeros((1, 1), np.float32)
+        for t in range(len(xs)):
+            params, state = gen._run({"x": xs[t : t + 1], "state": state})
+        self._params, self._state = params, state
+        self.pos = raw_prime[-1].astype(np.float64)
+        #: Beat position of the last frame made (the prime's last, at first).
+        self.beat = float(prime_beats[-1]) if len(prime_beats) else 0.0
+
+    def snapshot(self) -> tuple[Any, ...]:
+        """Everything the next frame depends on (see :meth:`restore`)."""
+        return (self._params.copy(), self._state.copy(), self.pos.copy(), self.rng.bit_generator.state,
+                self.clipped, self.beat)  # fmt: skip
+
+    def restore(self, snap: tuple[Any, ...]) -> None:
+        """Back to where :meth:`snapshot` was taken."""
+        params, state, pos, rng_state, clipped, beat = snap
+        self._params, self._state, self.pos = params.copy(), state.copy(), pos.copy()
+        self.rng.bit_generator.state = rng_state
+        self.clipped, self.beat = clipped, beat
+
+    def step(self, beats: npt.ArrayLike, temperature: float = 1.0, sigma_scale: float = 1.0) -> F32:
+        """The next ``len(beats)`` frames as raw features ``(n, D)``, one per beat position (beats
+        since the start; ignored by a model without beat conditioning)."""
+        gen = self.gen
+        codec = gen.codec
+        assert codec.vel_scale is not None
+        beats = np.asarray(beats, dtype=np.float64)
+        n = len(beats)
+        d, md, nmix = codec.dim, codec.mdn_dim, gen.preset.mixtures
+        alpha = codec.anchor
+        cond = beat_features(beats) if codec.cond_dim else None
+        offset, scale, vel_scale = (
+            codec.offset.astype(np.float64),
+            codec.scale.astype(np.float64),
+            codec.vel_scale,
+        )
+        held, rng = self.held, self.rng
+        params, state, pos = self._params, self._state, self.pos
+        out = np.empty((n, d), np.float32)
+        x = np.zeros((1, codec.input_dim), np.float32)
+        for i in range(n):
+            y = mdn.sample_one(params[0], md, nmix, rng, temperature, sigma_scale)
+            new = pos + y[:d] * vel_scale
+            if alpha > 0:
+                # Complementary filter: the integrated velocity, pulled toward the predicted position.
+                new = (1.0 - alpha) * new + alpha * (y[d:] * scale + offset)
+            z = (new - offset) / scale
+            if np.abs(z).max() > CLIP_STD:
+                self.clipped += 1
+                z = np.clip(z, -CLIP_STD, CLIP_STD)
+                new = z * scale + offset
+            if held is not None:
+                new[held[0]] = held[1]
+                z = (new - offset) / scale
+            v = (new - pos) / vel_scale
+            pos = new
+            out[i] = pos
+            x[0, :d] = z
+            x[0, d : 2 * d] = v
+            if cond is not None:
+                x[0, 2 * d :] = cond[i]
+            params, state = gen._run({"x": x, "state": state})
+        self._params, self._state, self.pos = params, state, pos
+        if n:
+            self.beat = float(beats[-1])
+        return out
 
 
 def load_prime(path: PathLike) -> PoseSequence:

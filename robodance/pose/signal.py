@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from robodance._types import F64, Bool
 
-__all__ = ["interpolate_short_gaps", "last_good", "one_euro", "short_gaps"]
+__all__ = ["OneEuroStream", "interpolate_short_gaps", "last_good", "one_euro", "short_gaps"]
 
 
 def last_good(ok: Bool) -> npt.NDArray[np.intp]:
@@ -139,3 +139,38 @@ def one_euro(
         out[t] = np.where(cut(here), x_hat, x[t])
         alive = here
     return out
+
+
+class OneEuroStream:
+    """:func:`one_euro` one sample at a time (every element its own channel, all present): the
+    filter state carried from call to call, so a stream gives exactly what the batch filter gives
+    on the whole signal (``robodance live`` filters as frames arrive)."""
+
+    def __init__(self, fps: float, *, min_cutoff: float, beta: float, d_cutoff: float = 1.0) -> None:
+        self.dt = 1.0 / fps
+        self.min_cutoff, self.beta = min_cutoff, beta
+        self._a_d = _alpha(d_cutoff, self.dt)
+        self.x_hat: F64 | None = None
+        self.dx_hat: F64 | None = None
+
+    def __call__(self, x: F64) -> F64:
+        """The filtered value of the next sample ``x`` (any shape, fixed over the stream)."""
+        x = np.asarray(x, dtype=np.float64)
+        if self.x_hat is None or self.dx_hat is None:
+            self.x_hat, self.dx_hat = x.copy(), np.zeros_like(x)
+            return x.copy()
+        dx_new = self.dx_hat + self._a_d * ((x - self.x_hat) / self.dt - self.dx_hat)
+        a = _alpha(self.min_cutoff + self.beta * np.abs(dx_new), self.dt)
+        self.x_hat = self.x_hat + a * (x - self.x_hat)
+        self.dx_hat = dx_new
+        return self.x_hat.copy()
+
+    def state(self) -> tuple[F64 | None, F64 | None]:
+        """The filter state (for :meth:`set_state`)."""
+        return (None if self.x_hat is None else self.x_hat.copy(),
+                None if self.dx_hat is None else self.dx_hat.copy())  # fmt: skip
+
+    def set_state(self, state: tuple[F64 | None, F64 | None]) -> None:
+        x, dx = state
+        self.x_hat = None if x is None else x.copy()
+        self.dx_hat = None if dx is None else dx.copy()

@@ -146,24 +146,30 @@ class ServoTracker:
         out = np.empty_like(target)
         if len(target) == 0:
             return out, stats
-        dt = self.dt
         out[0] = np.clip(target[0], self.lower, self.upper)
         v = np.zeros(target.shape[1])
         a = np.zeros(target.shape[1])
         for t in range(1, len(target)):
-            cur = out[t - 1]
-            want, lo, hi = motion_bounds(cur, v, target[t], target[t - 1], dt, self.vmax, self.amax,
-                                         self.lower, self.upper)  # fmt: skip
-            if self.budget is not None:
-                lo, hi, narrowed = self._with_torque(cur, v, a, lo, hi, last=t == len(target) - 1)
-                stats.torque_bound += narrowed
-            v_new = np.clip(want, lo, hi)
-            if self.pairs:
-                v_new = self._clear(cur, v_new, want, lo, hi, stats)
-            out[t] = cur + v_new * dt
-            a = (v_new - v) / dt
-            v = v_new
+            out[t], v, a = self.step(out[t - 1], v, a, target[t], target[t - 1], stats,
+                                     last=t == len(target) - 1)  # fmt: skip
         return out, stats
+
+    def step(self, cur: F64, v: F64, a: F64, target: F64, target_prev: F64, stats: TrackerStats, *,
+             last: bool = False) -> tuple[F64, F64, F64]:  # fmt: skip
+        """One frame of :meth:`run`: from ``cur`` (J,) rad moving at ``v`` rad/s after an
+        acceleration ``a`` rad/s², toward ``target`` (the target at the last frame was
+        ``target_prev``). Returns the next frame's ``(q, v, a)``; ``last`` adds the end-of-dance
+        torque bound. A streaming caller (``robodance live``) carries the state from call to call."""
+        dt = self.dt
+        want, lo, hi = motion_bounds(cur, v, target, target_prev, dt, self.vmax, self.amax,
+                                     self.lower, self.upper)  # fmt: skip
+        if self.budget is not None:
+            lo, hi, narrowed = self._with_torque(cur, v, a, lo, hi, last=last)
+            stats.torque_bound += narrowed
+        v_new = np.clip(want, lo, hi)
+        if self.pairs:
+            v_new = self._clear(cur, v_new, want, lo, hi, stats)
+        return cur + v_new * dt, v_new, (v_new - v) / dt
 
     def _with_torque(self, cur: F64, v: F64, a: F64, lo: F64, hi: F64, *,
                      last: bool = False) -> tuple[F64, F64, bool]:  # fmt: skip
