@@ -65,7 +65,7 @@ def build_parser() -> Parser:
     parser.add_argument("--version", action="version", version=f"robodance {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
-    for module in (poses, corpus, gen, robot, check, play, live, hardware, live, music, compose, demo):
+    for module in (poses, corpus, gen, robot, check, play, live, hardware, music, compose, demo):
         module.register(Commands(sub, common))
     _plain_help(parser)
     return parser
