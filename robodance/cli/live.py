@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 
 
 def register(commands: Commands) -> None:
-    p = commands.add(
+    p = commands.command(
         "live", "improvise a dance live in simulation (--sim) or on servos (--port), checked ahead", __doc__
     )
     where = p.add_mutually_exclusive_group(required=True)
