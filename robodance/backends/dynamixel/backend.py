@@ -33,7 +33,7 @@ from robodance._types import F64
 from robodance.backends.base import JointState
 from robodance.backends.dynamixel.backend_base import ServoBackend
 from robodance.backends.dynamixel.bus import DxlBus, ReadResult
-from robodance.backends.dynamixel.common import format_ids, latency_timer, no_servo_answered
+from robodance.backends.dynamixel.common import format_ids, latency_timer, name_servos, no_servo_answered
 from robodance.backends.dynamixel.group import ServoGroup, decode
 from robodance.backends.dynamixel.tables import ModelSpec, Reg
 from robodance.errors import BusError, ConfigError, PortLost
@@ -287,7 +287,7 @@ class DynamixelBackend(ServoBackend):
         tripped = [i for i, r in wd.items() if r.data and r.data[0] == 0xFF]
         if tripped:
             raise BusError(
-                f"{', '.join(self.servos.label(i) for i in tripped)} stopped by the Bus Watchdog: the host did not "
+                f"{name_servos(tripped, self.servos.label)} stopped by the Bus Watchdog: the host did not "
                 f"talk to {'them' if len(tripped) > 1 else 'it'} for over {self.robot.bus.watchdog:g} s "
                 "(the computer stalled, or the bus was interrupted)"
             )

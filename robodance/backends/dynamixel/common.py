@@ -5,11 +5,11 @@ needs another's (the backend used to import ``doctor`` and ``doctor`` the backen
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["SYSFS_USB_SERIAL", "Latency", "format_ids", "latency_timer", "no_servo_answered"]
+__all__ = ["SYSFS_USB_SERIAL", "Latency", "format_ids", "latency_timer", "name_servos", "no_servo_answered"]
 
 
 def format_ids(ids: Iterable[int]) -> str:
@@ -21,6 +21,17 @@ def format_ids(ids: Iterable[int]) -> str:
         else:
             out.append(str(i))
     return ", ".join(out)
+
+
+def name_servos(ids: Sequence[int], label: Callable[[int], str], *, few: int = 2, shown: int = 4) -> str:
+    """The servos ``ids`` in a message: each by its ``label`` when there are at most ``few``
+    (``"servo 3 (r_elbow)"``), else their count and a few IDs (``"10 servos (IDs 1-10)"``,
+    ``"6 servos (IDs 1, 3, 5, 7, ...)"``): a fault on every servo is one fact, not ten names."""
+    if len(ids) <= few:
+        return ", ".join(label(i) for i in ids)
+    groups = format_ids(ids).split(", ")
+    more = ", ..." if len(groups) > shown else ""
+    return f"{len(ids)} servos (IDs {', '.join(groups[:shown])}{more})"
 
 
 def no_servo_answered(where: str, ids: Iterable[int], port: str) -> str:
