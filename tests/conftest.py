@@ -49,3 +49,12 @@ def assert_one_line_error(err: str, *needles: str) -> None:
     assert "Traceback" not in err
     for n in needles:
         assert n in lines[0], f"{n!r} not in {lines[0]!r}"
+
+
+@pytest.fixture
+def sdk_slack(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every port the backends open waits with slack for replies (tests/sdk_slack.py); a test
+    module of buses on a loaded host asks for it with ``pytest.mark.usefixtures("sdk_slack")``."""
+    from tests.sdk_slack import slack_for_every_backend_port
+
+    slack_for_every_backend_port(monkeypatch)

@@ -25,3 +25,20 @@ def add_timeout_slack(port: Any, slack_ms: float = SLACK_MS) -> Any:
 
     port.setPacketTimeout = with_slack
     return port
+
+
+def slack_for_every_backend_port(monkeypatch: Any) -> None:
+    """Every port the backends open (``DxlBus.open``) waits with slack for replies, and a Sync Read
+    as long for the last servo's answer: on a loaded host the bus threads can be descheduled past
+    the SDK's 34 ms, which is not a lost servo. For an autouse fixture of a test module."""
+    from robodance.backends.dynamixel.bus import DxlBus
+
+    opened = DxlBus.open
+
+    def open_with_slack(self: DxlBus) -> DxlBus:
+        out = opened(self)
+        add_timeout_slack(self._port)
+        return out
+
+    monkeypatch.setattr(DxlBus, "open", open_with_slack)
+    monkeypatch.setattr("robodance.backends.dynamixel.bus._SYNC_READ_TIMEOUT", 0.034 + SLACK_MS / 1000)

@@ -16,28 +16,12 @@ from robodance.ensemble import Ensemble, control_period, load_ensemble, play_ens
 from robodance.ensemble_scene import build_scene, check_collisions
 from robodance.errors import BusError, ConfigError
 from robodance.telemetry import PHASES
-from tests.sdk_slack import SLACK_MS, add_timeout_slack
 
 REPO = Path(__file__).resolve().parent.parent
 TRIO = REPO / "examples" / "trio" / "trio.ensemble.toml"
 
 
-@pytest.fixture(autouse=True)
-def _sdk_slack(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Every port the backends open waits with slack for replies (tests/sdk_slack.py): on a loaded
-    host the bus threads can be descheduled past the SDK's 34 ms, which is not a lost servo."""
-    from robodance.backends.dynamixel.bus import DxlBus
-
-    opened = DxlBus.open
-
-    def open_with_slack(self: DxlBus) -> DxlBus:
-        out = opened(self)
-        add_timeout_slack(self._port)
-        return out
-
-    monkeypatch.setattr(DxlBus, "open", open_with_slack)
-    # And a Sync Read waits as long for the last servo's answer.
-    monkeypatch.setattr("robodance.backends.dynamixel.bus._SYNC_READ_TIMEOUT", 0.034 + SLACK_MS / 1000)
+pytestmark = pytest.mark.usefixtures("sdk_slack")
 
 
 @pytest.fixture(scope="module")

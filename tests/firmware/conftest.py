@@ -9,6 +9,7 @@ from typing import Any
 import pytest
 
 from tests.firmware import rdsim
+from tests.stopping import stopping
 
 
 @pytest.fixture(scope="session")
@@ -24,17 +25,7 @@ def firmware_built() -> None:
 def make_sim(firmware_built: None, tmp_path: Path) -> Iterator[Callable[..., rdsim.Rdsim]]:
     """``make_sim(**kw)`` boots a board (factory EEPROM unless ``eeprom=`` names an image); every
     simulator started is stopped (by PID) at the end of the test."""
-    started: list[rdsim.Rdsim] = []
-
-    def make(**kw: Any) -> rdsim.Rdsim:
-        kw.setdefault("workdir", tmp_path)
-        sim = rdsim.Rdsim(**kw)
-        started.append(sim)
-        return sim
-
-    yield make
-    for sim in started:
-        sim.stop()
+    yield from stopping(lambda **kw: rdsim.Rdsim(**{"workdir": tmp_path, **kw}))
 
 
 @pytest.fixture

@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 
 from robodance.backends.vbus import VBus
+from robodance.backends.vbus.protocol1 import VBus1
 from robodance.robot.choreo import Choreography, save_choreography
 from robodance.robot.config import RobotConfig, load_robot
+from tests.stopping import stopping
 
 
 @pytest.fixture(autouse=True)
@@ -33,18 +35,15 @@ def robot() -> RobotConfig:
 
 @pytest.fixture
 def make_vbus() -> Iterator[Callable[..., VBus]]:
-    """``make_vbus(robot, **kw)`` starts a virtual bus, stopped at the end of the test."""
-    started: list[VBus] = []
+    """``make_vbus(robot, **kw)`` starts a virtual Protocol 2.0 bus (no wire timing unless asked),
+    stopped at the end of the test."""
+    yield from stopping(lambda robot, **kw: VBus(robot, **{"timing": False, **kw}).start())
 
-    def make(robot: RobotConfig, **kw: Any) -> VBus:
-        kw.setdefault("timing", False)
-        vb = VBus(robot, **kw).start()
-        started.append(vb)
-        return vb
 
-    yield make
-    for vb in started:
-        vb.stop()
+@pytest.fixture
+def make_vbus1() -> Iterator[Callable[..., VBus1]]:
+    """``make_vbus1(robot, **kw)``: the same for Protocol 1.0 (:class:`VBus1`)."""
+    yield from stopping(lambda robot, **kw: VBus1(robot, **{"timing": False, **kw}).start())
 
 
 def dance(robot: RobotConfig, seconds: float = 0.6, amp: float = 0.2, fps: float = 30.0) -> Choreography:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -22,29 +22,14 @@ from robodance.errors import BusError, ConfigError
 from robodance.play import play
 from robodance.robot.config import RobotConfig, load_robot
 from tests.hardware.conftest import dance
-from tests.sdk_slack import SLACK_MS, add_timeout_slack
+from tests.sdk_slack import add_timeout_slack
 
 REPO = Path(__file__).resolve().parents[2]
 AX_ROBOT = REPO / "examples" / "robots" / "robodancer-ax12.toml"
 H = bytes.fromhex
 
 
-@pytest.fixture(autouse=True)
-def _sdk_slack(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Every port the backends open waits with slack for replies (tests/sdk_slack.py): on a loaded
-    host the bus threads can be descheduled past the SDK's 34 ms, which is not a lost servo."""
-    from robodance.backends.dynamixel.bus import DxlBus
-
-    opened = DxlBus.open
-
-    def open_with_slack(self: DxlBus) -> DxlBus:
-        out = opened(self)
-        add_timeout_slack(self._port)
-        return out
-
-    monkeypatch.setattr(DxlBus, "open", open_with_slack)
-    # And a Sync Read waits as long for the last servo's answer.
-    monkeypatch.setattr("robodance.backends.dynamixel.bus._SYNC_READ_TIMEOUT", 0.034 + SLACK_MS / 1000)
+pytestmark = pytest.mark.usefixtures("sdk_slack")
 
 
 @pytest.fixture(scope="module")
@@ -59,21 +44,6 @@ def mx_robot(ax_robot: RobotConfig) -> RobotConfig:
         dataclasses.replace(j, servo_model="MX-28", zero_offset=2048, max_torque=2.0) for j in ax_robot.joints
     )
     return dataclasses.replace(ax_robot, name="robodancer-mx28", joints=joints)
-
-
-@pytest.fixture
-def make_vbus1() -> Iterator[Callable[..., VBus1]]:
-    started: list[VBus1] = []
-
-    def make(robot: RobotConfig, **kw: Any) -> VBus1:
-        kw.setdefault("timing", False)
-        vb = VBus1(robot, **kw).start()
-        started.append(vb)
-        return vb
-
-    yield make
-    for vb in started:
-        vb.stop()
 
 
 def _handle(bus: VirtualBus1, request: str) -> list[bytes]:
