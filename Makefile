@@ -1,5 +1,6 @@
 # robodance: one command to set up, test, see a robot dance, and measure.
-#   make setup   .venv with everything (and the apt packages the tests need, when missing)
+#   make setup   .venv with everything (and the apt packages the tests need, when missing), the studio's page
+#   make web     build the studio's page (web/, npm ci + vite) into robodance/studio/static
 #   make demo    generate -> retarget -> check -> play in MuJoCo -> out/demo.mp4
 #   make test    ruff, mypy, pytest, firmware host tests, fuzz smoke, simavr end to end
 #   make bench   every benchmark in bench/, then docs/BENCHMARKS.md
@@ -16,9 +17,9 @@ LOCK   := requirements.lock
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: setup system-deps venv lock upgrade _lock-fixup test lint type pytest firmware firmware-test demo bench model fuzz clean
+.PHONY: setup system-deps venv web web-test lock upgrade _lock-fixup test lint type pytest firmware firmware-test demo bench model fuzz clean
 
-setup: system-deps venv
+setup: system-deps venv web
 
 system-deps:
 	@tools/install-system-deps.sh
@@ -30,6 +31,23 @@ $(VENV)/.installed: pyproject.toml $(LOCK)
 	$(PY) -m pip install --quiet -r $(LOCK)
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	@touch $@
+
+# The studio's front end (TypeScript + Vite + three.js, locked by web/package-lock.json): built into the Python
+# package, where the server and the wheel find it; users of the wheel need no Node.js.
+WEB_SRC := $(wildcard web/src/*) web/index.html web/vite.config.ts web/tsconfig.json
+web: robodance/studio/static/index.html
+
+web/node_modules/.package-lock.json: web/package.json web/package-lock.json
+	@node -e 'process.exit(+process.versions.node.split(".")[0] < 20)' 2>/dev/null || \
+	  { echo "robodance: error: building the studio's page needs Node.js >= 20 with npm" >&2; exit 2; }
+	cd web && npm ci --no-audit --no-fund --loglevel=error
+	@touch $@
+
+robodance/studio/static/index.html: web/node_modules/.package-lock.json $(WEB_SRC)
+	cd web && npm run --silent build
+
+web-test: web/node_modules/.package-lock.json
+	cd web && npx tsc --noEmit && npx vitest run
 
 # pip-compile (not uv): only pip sees the CPU torch build on this machine's disk. The local "+cpu" label is
 # dropped so that `torch==2.13.0` also resolves where that file is not on disk, and the project's own line
@@ -52,7 +70,7 @@ _lock-fixup:
 	$(PY) -m pip install --quiet -r $(LOCK)
 	@touch $(VENV)/.installed
 
-test: lint type pytest firmware-test
+test: lint type web-test pytest firmware-test
 
 lint: venv
 	$(BIN)/ruff check robodance tests bench tools
@@ -61,7 +79,7 @@ lint: venv
 type: venv
 	$(BIN)/mypy
 
-pytest: venv
+pytest: venv web
 	$(BIN)/pytest -q -n 2 --dist loadgroup
 
 firmware:
@@ -84,5 +102,5 @@ fuzz:
 	$(MAKE) -C firmware fuzz
 
 clean:
-	rm -rf out build dist .pytest_cache .mypy_cache .ruff_cache
+	rm -rf out build dist .pytest_cache .mypy_cache .ruff_cache robodance/studio/static
 	$(MAKE) -C firmware clean

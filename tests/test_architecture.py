@@ -46,6 +46,8 @@ ALLOWED: dict[str, set[str]] = {
         "session",
         "telemetry",
     },
+    # the web studio: a front end of the compose/edit library, like the CLI (which alone imports it)
+    "studio": {"errors", "io", "limits", "compose", "music", "pose", "retarget", "robot"},
 }
 #: Leaves under everything, importable from any layer: the numpy array aliases (numpy only).
 FOUNDATION = {"_types"}
@@ -56,11 +58,13 @@ HEAVY: dict[str, tuple[str, ...]] = {
     "onnx": ("generate.export",),
     "mujoco": ("robot.model", "robot.draft", "robot.collision", "robot.torque", "robot.feasibility", "retarget",
                "backends.sim", "backends.render", "backends.record", "backends.vbus.twin", "session",
-               "ensemble_scene"),
+               "ensemble_scene", "studio.scene"),
     "mink": ("retarget",),
     "dynamixel_sdk": ("backends.dynamixel", "backends.vbus"),
     "serial": ("backends.dynamixel", "backends.vbus"),
     "librosa": ("music",),
+    "starlette": ("studio.app",),
+    "uvicorn": ("studio.server",),
 }  # fmt: skip
 
 

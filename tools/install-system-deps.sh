@@ -5,11 +5,13 @@
 #   the firmware end-to-end test.  clang, libclang-rt-14-dev: the libFuzzer harness.
 #   avrdude: flashing a real board (`make -C firmware flash`).
 #   xvfb, xauth: a virtual display for the `play --sim` viewer smoke test (skipped without it).
+#   chromium: the studio's end-to-end tests (Playwright drives it headless at /usr/bin/chromium).
 set -euo pipefail
 PKGS=(libegl1 libgl1-mesa-dri libopengl0
       gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev
       clang libclang-rt-14-dev avrdude
-      xvfb xauth)
+      xvfb xauth
+      chromium)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -52,7 +52,20 @@ def _common_parser() -> argparse.ArgumentParser:
 
 def build_parser() -> Parser:
     """The full parser with every subcommand."""
-    from robodance.cli import check, compose, corpus, demo, gen, hardware, live, music, play, poses, robot
+    from robodance.cli import (
+        check,
+        compose,
+        corpus,
+        demo,
+        gen,
+        hardware,
+        live,
+        music,
+        play,
+        poses,
+        robot,
+        studio,
+    )
     from robodance.cli.parsing import Commands
 
     common = _common_parser()
@@ -65,7 +78,7 @@ def build_parser() -> Parser:
     parser.add_argument("--version", action="version", version=f"robodance {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
-    for module in (poses, corpus, gen, robot, check, play, live, hardware, music, compose, demo):
+    for module in (poses, corpus, gen, robot, check, play, live, hardware, music, compose, demo, studio):
         module.register(Commands(sub, common))
     _plain_help(parser)
     return parser

@@ -11,16 +11,9 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from robodance.cli.parsing import Commands
 from robodance.errors import UsageError
-
-if TYPE_CHECKING:
-    import numpy as np
-    import numpy.typing as npt
-
-    from robodance.compose.score import Score
 
 DEFAULT_ROBOT = "robodancer"
 
@@ -98,24 +91,9 @@ def _span(text: str) -> tuple[str, str]:
     return a.strip(), b.strip()
 
 
-def _song_beats(song: Path, score: Score) -> npt.NDArray[np.float64]:
-    """Beat times (s) of the song from its first sam on."""
-    from robodance.errors import FormatError
-    from robodance.io import check_input_file
-    from robodance.music.audio import load_audio
-    from robodance.music.beats import track_beats
-
-    check_input_file(song, what="song")
-    audio = load_audio(song)
-    grid = track_beats(audio, bpm=score.tempo, thala=score.thala)
-    beats: npt.NDArray[np.float64] = grid.beats[grid.cycle_start :]
-    if len(beats) < 2:
-        raise FormatError(f"{song}: too few beats after the first sam to set a score to")
-    return beats
-
-
 def run_compose(args: argparse.Namespace) -> int:
     from robodance.compose import compose, load_score, to_choreography
+    from robodance.compose.compose import song_beats
     from robodance.io import check_output_path
     from robodance.robot.choreo import SUFFIXES
 
@@ -133,7 +111,7 @@ def run_compose(args: argparse.Namespace) -> int:
         from robodance.robot.config import load_robot
 
         robot = load_robot(args.robot or DEFAULT_ROBOT)
-    beats = _song_beats(song, score) if song is not None else None
+    beats = song_beats(song, score) if song is not None else None
     comp = compose(score, song_beats=beats)
     print(f"{args.score}: {len(score.sections)} sections, {comp.beats} beats, {comp.poses.duration:.1f} s")
     for sp in comp.spans:

@@ -40,7 +40,16 @@ from robodance.pose.corpus.body import Dancer
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import KEYPOINT_NAMES
 
-__all__ = ["Composition", "SectionSpan", "compose", "plan", "to_choreography"]
+__all__ = [
+    "Composition",
+    "Layout",
+    "SectionSpan",
+    "compose",
+    "layout",
+    "plan",
+    "song_beats",
+    "to_choreography",
+]
 
 log = logging.getLogger(__name__)
 
@@ -232,9 +241,7 @@ class _Renderer:
         self._generators: dict[Path | None, Any] = {}
 
     def frames(self, start_beat: float, end_beat: float) -> tuple[int, int]:
-        a = round(float(self.clock.time(start_beat)) * self.fps)
-        b = round(float(self.clock.time(end_beat)) * self.fps)
-        return a, max(b, a + 1)
+        return _frames_of(self.clock, self.fps, start_beat, end_beat)
 
     def generator(self, s: Section, model: Path | None) -> Any:
         from robodance.generate.runtime import Generator
@@ -301,6 +308,72 @@ class _Renderer:
         return kp, info
 
 
+@dataclass(frozen=True)
+class Layout:
+    """Where every section of a score falls, before anything is rendered (what a timeline shows).
+
+    Attributes:
+        spans: The sections (a lead-in first when a song's first sam comes after 0 s), with
+            empty ``info``.
+        clock: Beats -> seconds.
+        frames: Frames of the whole dance.
+    """
+
+    spans: tuple[SectionSpan, ...]
+    clock: BeatClock
+    frames: int
+
+    @property
+    def beats(self) -> int:
+        return self.spans[-1].end_beat if self.spans else 0
+
+
+def _frames_of(clock: BeatClock, fps: float, start_beat: float, end_beat: float) -> tuple[int, int]:
+    a = round(float(clock.time(start_beat)) * fps)
+    b = round(float(clock.time(end_beat)) * fps)
+    return a, max(b, a + 1)
+
+
+def _ranges(score: Score, clock: BeatClock, slots: list[_Slot]) -> tuple[int, list[tuple[int, int]], int]:
+    """The lead-in's frames, each slot's frames ``[a, b)`` (contiguous, from the lead-in's end),
+    and the frame count of the dance."""
+    total_beats = slots[-1].start_beat + slots[-1].beats
+    lead = round(float(clock.time(0.0)) * score.fps)
+    end_frame = _frames_of(clock, score.fps, 0, total_beats)[1]
+    ranges = [_frames_of(clock, score.fps, sl.start_beat, sl.start_beat + sl.beats) for sl in slots]
+    # Contiguous: each section ends where the next starts.
+    ranges = [(a if i == 0 else ranges[i - 1][1], b) for i, (a, b) in enumerate(ranges)]
+    ranges[-1] = (ranges[-1][0], end_frame)
+    ranges = [(a, max(b, a + 1)) for a, b in ranges]
+    return lead, ranges, ranges[-1][1]
+
+
+def _spans(score: Score, slots: list[_Slot], lead: int, ranges: list[tuple[int, int]],
+           infos: list[dict[str, Any]]) -> tuple[SectionSpan, ...]:  # fmt: skip
+    spans = []
+    if lead > 0:
+        spans.append(SectionSpan(0, "lead-in", "lead-in", None, 0, 0, 0, lead, 0.0, lead / score.fps, {}))
+    for sl, (a, b), info in zip(slots, ranges, infos, strict=True):
+        s = sl.section
+        spans.append(SectionSpan(s.index, s.name, s.kind, s.adavu, sl.start_beat, sl.start_beat + sl.beats,
+                                 a, b, a / score.fps, b / score.fps, info))  # fmt: skip
+    return tuple(spans)
+
+
+def layout(score: Score, *, song_beats: F64 | None = None) -> Layout:
+    """Where the sections of ``score`` fall (beats, frames, seconds), as :func:`compose` places
+    them, without rendering (fast: a timeline after every edit). Clips are loaded to measure them.
+
+    Raises:
+        FormatError: as :func:`compose` (an ``at`` before the previous section's end, a missing clip).
+    """
+    clock = _clock(score, song_beats)
+    slots = plan(score, clock)
+    lead, ranges, frames = _ranges(score, clock, slots)
+    spans = _spans(score, slots, lead, ranges, [{} for _ in slots])
+    return Layout(spans, clock, frames)
+
+
 def compose(score: Score, *, song_beats: F64 | None = None) -> Composition:
     """Render ``score`` (see the module docstring).
 
@@ -318,13 +391,7 @@ def compose(score: Score, *, song_beats: F64 | None = None) -> Composition:
     slots = plan(score, clock)
     r = _Renderer(score, clock, dancer)
     total_beats = slots[-1].start_beat + slots[-1].beats
-    lead = round(float(clock.time(0.0)) * score.fps)
-    end_frame = r.frames(0, total_beats)[1]
-    ranges = [r.frames(sl.start_beat, sl.start_beat + sl.beats) for sl in slots]
-    # Contiguous: each section ends where the next starts.
-    ranges = [(a if i == 0 else ranges[i - 1][1], b) for i, (a, b) in enumerate(ranges)]
-    ranges[-1] = (ranges[-1][0], end_frame)
-    ranges = [(a, max(b, a + 1)) for a, b in ranges]
+    lead, ranges, _ = _ranges(score, clock, slots)
     parts: list[F32 | None] = []
     for sl, (a, b) in zip(slots, ranges, strict=True):
         parts.append(r.independent(sl, np.arange(a, b) / score.fps))
@@ -354,13 +421,7 @@ def compose(score: Score, *, song_beats: F64 | None = None) -> Composition:
     assert kp is not None
     if lead > 0:
         kp = np.concatenate([np.repeat(kp[:1], lead, axis=0), kp])
-    spans = []
-    if lead > 0:
-        spans.append(SectionSpan(0, "lead-in", "lead-in", None, 0, 0, 0, lead, 0.0, lead / score.fps, {}))
-    for sl, (a, b), info in zip(slots, ranges, infos, strict=True):
-        s = sl.section
-        spans.append(SectionSpan(s.index, s.name, s.kind, s.adavu, sl.start_beat, sl.start_beat + sl.beats,
-                                 a, b, a / score.fps, b / score.fps, info))  # fmt: skip
+    spans = _spans(score, slots, lead, ranges, infos)
     times = np.arange(len(kp)) / score.fps
     beat = clock.beat(times)
     labels = lab.frame_labels(spans, len(kp), beat, score.thala.beats)
@@ -373,7 +434,7 @@ def compose(score: Score, *, song_beats: F64 | None = None) -> Composition:
         len(kp),
         len(kp) / score.fps,
     )
-    return Composition(poses, tuple(spans), clock, score)
+    return Composition(poses, spans, clock, score)
 
 
 def _joined(parts: list[F32 | None], slots: list[_Slot], score: Score) -> F32 | None:
@@ -403,6 +464,26 @@ def _blend_frames(beats: float, sl: _Slot, score: Score, n: int) -> int:
     if sl.section.blend is None:
         frames = min(frames, math.floor(_BLEND_SHARE * n))
     return min(frames, n)
+
+
+def song_beats(song: Path, score: Score) -> F64:
+    """Beat times (s) of ``song`` from its first sam on (what :func:`compose` and :func:`layout`
+    take as ``song_beats``), tracked with the score's tempo as a hint and on its thala.
+
+    Raises:
+        FormatError: no such song, an undecodable file, or too few beats after the first sam.
+    """
+    from robodance.io import check_input_file
+    from robodance.music.audio import load_audio
+    from robodance.music.beats import track_beats
+
+    check_input_file(song, what="song")
+    audio = load_audio(song)
+    grid = track_beats(audio, bpm=score.tempo, thala=score.thala)
+    beats: F64 = grid.beats[grid.cycle_start :]
+    if len(beats) < 2:
+        raise FormatError(f"{song}: too few beats after the first sam to set a score to")
+    return beats
 
 
 def to_choreography(comp: Composition, robot: Any, *, model: Any = None) -> Any:
