@@ -38,7 +38,7 @@ WEB_SRC := $(wildcard web/src/*) web/index.html web/vite.config.ts web/tsconfig.
 web: robodance/studio/static/index.html
 
 web/node_modules/.package-lock.json: web/package.json web/package-lock.json
-	@node -e 'process.exit(+process.versions.node.split(".")[0] < 20)' 2>/dev/null || \
+	@node -e 'process.exit(Number(process.versions.node.split(".")[0]) < 20 ? 1 : 0)' 2>/dev/null || \
 	  { echo "robodance: error: building the studio's page needs Node.js >= 20 with npm" >&2; exit 2; }
 	cd web && npm ci --no-audit --no-fund --loglevel=error
 	@touch $@
