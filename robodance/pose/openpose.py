@@ -24,6 +24,7 @@ import json
 import logging
 import math
 import re
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final, Literal
 
@@ -42,10 +43,12 @@ __all__ = [
     "CONFIDENCE_TOLERANCE",
     "DEFAULT_FPS",
     "SIDECAR",
+    "OpenPoseFolder",
     "Skeleton",
     "frame_files",
     "infer_image_size",
     "read_openpose",
+    "read_openpose_folder",
     "read_openpose_frame",
     "write_openpose",
 ]
@@ -223,6 +226,77 @@ def _read_sidecar(folder: Path) -> dict[str, Any] | None:
     return data
 
 
+@dataclass
+class OpenPoseFolder:
+    """Every frame of an OpenPose output folder, read once (by :func:`read_openpose` and
+    :func:`robodance.pose.people.read_openpose_people`).
+
+    Attributes:
+        folder: The folder.
+        frames: (T,) per frame number from ``first`` to ``last``: (P, 18, 3) people (P may be 0).
+        first, last: First and last frame number of the files.
+        files: How many files there were (fewer than T when numbers are missing).
+        model: Body model of the data (``"coco18"``/``"body25"``), None when nobody was seen.
+        sidecar: The robodance sidecar, if there is one.
+        clipped: Confidences above 1, clipped to 1; ``clipped_files`` the files that had them.
+        versions: OpenPose versions the files name.
+    """
+
+    folder: Path
+    frames: list[F64]
+    first: int
+    last: int
+    files: int
+    model: str | None
+    sidecar: dict[str, Any] | None
+    clipped: list[float] = field(default_factory=list)
+    clipped_files: int = 0
+    versions: set[str] = field(default_factory=set)
+
+    def image_size(self, given: tuple[int, int] | None) -> tuple[int, int] | None:
+        """``given``, else the sidecar's image size, else None (infer it)."""
+        if given is None and self.sidecar and self.sidecar.get("image_size"):
+            return int(self.sidecar["image_size"][0]), int(self.sidecar["image_size"][1])
+        return given
+
+    def fps(self, given: float | None) -> float:
+        """``given``, else the sidecar's frame rate, else :data:`DEFAULT_FPS`."""
+        if given is not None:
+            return given
+        return float(self.sidecar["fps"]) if self.sidecar and "fps" in self.sidecar else DEFAULT_FPS
+
+
+def read_openpose_folder(
+    folder: PathLike, skeleton: Skeleton | None = None, fps: float | None = None
+) -> OpenPoseFolder:
+    """Read every ``*_keypoints.json`` of ``folder`` (one body model for all; ``fps`` only checked)."""
+    if skeleton is not None and skeleton not in _VALUES:
+        raise UsageError(f"unknown skeleton {skeleton!r}; valid: {', '.join(_VALUES)}")
+    if fps is not None and not (math.isfinite(fps) and fps > 0):
+        raise UsageError(f"fps must be > 0, got {fps!r}")
+    d = Path(folder)
+    files = frame_files(d)
+    first, last = files[0][0], files[-1][0]
+    out = OpenPoseFolder(d, [np.zeros((0, NUM_KEYPOINTS, 3))] * (last - first + 1), first, last, len(files),
+                         skeleton, _read_sidecar(d))  # fmt: skip
+    model_file: Path | None = None
+    for num, path in files:
+        before = len(out.clipped)
+        people, found = read_openpose_frame(path, skeleton, clipped=out.clipped, versions=out.versions)
+        out.clipped_files += len(out.clipped) > before
+        if found is not None and out.model is None:
+            out.model, model_file = found, path
+        elif found is not None and found != out.model:
+            raise FormatError(
+                f"{path}: {_LABEL[found]} data, but {model_file} was {_LABEL[out.model or '']}; one body model per folder"
+            )
+        out.frames[num - first] = people
+    if out.clipped:
+        log.warning("%s: %d confidences above 1 (up to %.6g) in %d of %d files clipped to 1", d, len(out.clipped),
+                    max(out.clipped), out.clipped_files, len(files))  # fmt: skip
+    return out
+
+
 def read_openpose(
     folder: PathLike,
     *,
@@ -243,46 +317,13 @@ def read_openpose(
     Returns:
         keypoints (T, 18, 3) float32 px, frame ``"pixels"``.
     """
-    if skeleton is not None and skeleton not in _VALUES:
-        raise UsageError(f"unknown skeleton {skeleton!r}; valid: {', '.join(_VALUES)}")
-    if fps is not None and not (math.isfinite(fps) and fps > 0):
-        raise UsageError(f"fps must be > 0, got {fps!r}")
-    d = Path(folder)
-    files = frame_files(d)
-    sidecar = _read_sidecar(d)
-    first, last = files[0][0], files[-1][0]
-    t = last - first + 1
-    frames: list[F64] = [np.zeros((0, NUM_KEYPOINTS, 3))] * t
-    model: str | None = skeleton
-    model_file: Path | None = None
-    clipped: list[float] = []
-    clipped_files = 0
-    versions: set[str] = set()
-    for num, path in files:
-        before = len(clipped)
-        people, found = read_openpose_frame(path, skeleton, clipped=clipped, versions=versions)
-        clipped_files += len(clipped) > before
-        if found is not None and model is None:
-            model, model_file = found, path
-        elif found is not None and found != model:
-            raise FormatError(
-                f"{path}: {_LABEL[found]} data, but {model_file} was {_LABEL[model or '']}; one body model per folder"
-            )
-        frames[num - first] = people
-    if clipped:
-        log.warning("%s: %d confidences above 1 (up to %.6g) in %d of %d files clipped to 1", d, len(clipped),
-                    max(clipped), clipped_files, len(files))  # fmt: skip
-    if len(files) != t:
-        log.warning(
-            "%s: %d frame numbers missing between %d and %d; those frames are empty",
-            d,
-            t - len(files),
-            first,
-            last,
-        )
-    size_given = image_size
-    if size_given is None and sidecar and sidecar.get("image_size"):
-        size_given = (int(sidecar["image_size"][0]), int(sidecar["image_size"][1]))
+    of = read_openpose_folder(folder, skeleton, fps)
+    d, frames, first, last, sidecar, model = of.folder, of.frames, of.first, of.last, of.sidecar, of.model
+    t = len(frames)
+    if of.files != t:
+        log.warning("%s: %d frame numbers missing between %d and %d; those frames are empty", d, t - of.files,
+                    first, last)  # fmt: skip
+    size_given = of.image_size(image_size)
     result = track_main_person(frames, size_given, tracking)
     kp = np.zeros((t, NUM_KEYPOINTS, 3))
     for i, j in enumerate(result.choice):
@@ -302,7 +343,7 @@ def read_openpose(
                 "%s: %.0f%% of the seen keypoints lie outside the %dx%d image; is the image size right?",
                 d, 100 * outside.mean(), *size,
             )  # fmt: skip
-    rate = fps if fps is not None else float(sidecar["fps"]) if sidecar and "fps" in sidecar else DEFAULT_FPS
+    rate = of.fps(fps)
     meta: dict[str, Any] = {}
     labels: dict[str, npt.NDArray[Any]] = {}
     if sidecar:
@@ -320,8 +361,8 @@ def read_openpose(
         "first_frame": first,
         "image_size_inferred": inferred,
         "tracking": result.as_dict(),
-        "versions": sorted(versions),
-        "confidences_clipped": len(clipped),
+        "versions": sorted(of.versions),
+        "confidences_clipped": len(of.clipped),
     }
     if result.crowded_frames:
         log.info(

@@ -15,43 +15,20 @@ and last frame seen, and ``of``: how many people were kept).
 from __future__ import annotations
 
 import logging
-import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from robodance._types import F64
 from robodance.errors import FormatError, UsageError
 from robodance.io import PathLike
 from robodance.pose.multitrack import MultiTrackParams, rank_people, track_people
-from robodance.pose.openpose import (
-    DEFAULT_FPS,
-    SIDECAR,
-    Skeleton,
-    frame_files,
-    infer_image_size,
-    read_openpose_frame,
-)
+from robodance.pose.openpose import Skeleton, infer_image_size, read_openpose_folder
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import NUM_KEYPOINTS
 
 __all__ = ["read_openpose_people"]
 
 log = logging.getLogger(__name__)
-
-
-def _sidecar(folder: Path) -> dict[str, Any] | None:
-    import json
-
-    p = folder / SIDECAR
-    if not p.is_file():
-        return None
-    try:
-        data = json.loads(p.read_bytes())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise FormatError(f"{p}: not valid JSON ({e})") from e
-    return data if isinstance(data, dict) and data.get("format") == "robodance.openpose-sidecar" else None
 
 
 def read_openpose_people(
@@ -76,22 +53,9 @@ def read_openpose_people(
     """
     if people is not None and people < 1:
         raise UsageError(f"--people must be 'all' or a whole number >= 1, got {people}")
-    if fps is not None and not (math.isfinite(fps) and fps > 0):
-        raise UsageError(f"fps must be > 0, got {fps!r}")
-    d = Path(folder)
-    files = frame_files(d)
-    sidecar = _sidecar(d)
-    first, last = files[0][0], files[-1][0]
-    t = last - first + 1
-    frames: list[F64] = [np.zeros((0, NUM_KEYPOINTS, 3))] * t
-    model: str | None = skeleton
-    for num, path in files:
-        found_people, found = read_openpose_frame(path, skeleton)
-        if found is not None and model is None:
-            model = found
-        elif found is not None and found != model:
-            raise FormatError(f"{path}: {found} data in a folder of {model} data; one body model per folder")
-        frames[num - first] = found_people
+    of = read_openpose_folder(folder, skeleton, fps)
+    d, frames, first, sidecar, model = of.folder, of.frames, of.first, of.sidecar, of.model
+    t = len(frames)
     result = track_people(frames, tracking)
     ranked = rank_people(result)
     if not ranked:
@@ -99,10 +63,8 @@ def read_openpose_people(
     if people is not None and people > len(ranked):
         log.warning("%s: asked for %d people, found %d", d, people, len(ranked))
     keep = ranked[: people or len(ranked)]
-    size_given = image_size
-    if size_given is None and sidecar and sidecar.get("image_size"):
-        size_given = (int(sidecar["image_size"][0]), int(sidecar["image_size"][1]))
-    rate = fps if fps is not None else float(sidecar["fps"]) if sidecar and "fps" in sidecar else DEFAULT_FPS
+    size_given = of.image_size(image_size)
+    rate = of.fps(fps)
     out = []
     all_kp = []
     for tr in keep:
