@@ -16,7 +16,7 @@ import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Final
+from typing import Final, TypeVar
 
 from robodance.errors import UsageError
 
@@ -33,8 +33,13 @@ __all__ = [
     "baud_arg",
     "check_baud",
     "check_memory",
+    "count_arg",
+    "finite_arg",
     "format_bytes",
+    "fraction_arg",
     "memory_budget",
+    "number_arg",
+    "positive_arg",
 ]
 
 
@@ -104,6 +109,35 @@ class Range:
 
         parse.__name__ = self.what.replace(" ", "_")  # argparse shows it for unexpected errors
         return parse
+
+
+_N = TypeVar("_N", int, float)
+
+
+def number_arg(kind: Callable[[str], _N], rule: str, ok: Callable[[_N], bool]) -> Callable[[str], _N]:
+    """An argparse ``type=`` that reads a number with ``kind`` (``int`` or ``float``) and refuses
+    one that ``ok`` rejects, saying ``"{rule}, got '<text>'"``: the plain rules (> 0, finite, in
+    [0, 1], >= 0) of options that have no :class:`Range` of their own."""
+
+    def parse(text: str) -> _N:
+        try:
+            v = kind(text)
+        except ValueError:
+            what = "a whole number" if kind is int else "a number"
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not ok(v):
+            raise argparse.ArgumentTypeError(f"{rule}, got {text!r}")
+        return v
+
+    return parse
+
+
+#: argparse types for the plain rules: a positive number, any finite number, a share in [0, 1],
+#: a count (a whole number >= 0).
+positive_arg: Final = number_arg(float, "must be > 0", lambda v: math.isfinite(v) and v > 0)
+finite_arg: Final = number_arg(float, "must be a finite number", math.isfinite)
+fraction_arg: Final = number_arg(float, "must lie in [0, 1]", lambda v: 0.0 <= v <= 1.0)
+count_arg: Final = number_arg(int, "must be >= 0", lambda v: v >= 0)
 
 
 #: Frame rate of pose sequences and videos: high-speed mocap runs at 240-480 fps.

@@ -14,14 +14,13 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import os
 from pathlib import Path
 from typing import Any
 
 from robodance.cli.parsing import Commands
 from robodance.errors import OutputError, UsageError
-from robodance.limits import FILTER_WINDOW, FPS
+from robodance.limits import FILTER_WINDOW, FPS, count_arg, finite_arg, fraction_arg, positive_arg
 
 log = logging.getLogger(__name__)
 
@@ -29,43 +28,6 @@ DEFAULT_SHOW_SIZE = "480x480"
 
 
 # -- argument types -----------------------------------------------------------------------------
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return v
-
-
-def _finite_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
-    return v
-
-
-def _fraction(text: str) -> float:
-    v = _finite_float(text)
-    if not 0.0 <= v <= 1.0:
-        raise argparse.ArgumentTypeError(f"must lie in [0, 1], got {text!r}")
-    return v
-
-
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return v
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -124,12 +86,10 @@ def register(cmds: Commands) -> None:
         "(knees, feet, elbows bending the wrong way); as-is trusts them; swap always swaps",
     )
     bv.add_argument("--view", choices=("front", "left", "right", "back"), help="camera side (default front)")
-    bv.add_argument(
-        "--yaw", type=_finite_float, help="camera yaw in degrees from the front (+: dancer's left)"
-    )
-    bv.add_argument("--pitch", type=_finite_float, help="camera elevation in degrees (+: from above)")
-    bv.add_argument("--distance", type=_positive_float, help="camera distance in m (default 4)")
-    bv.add_argument("--focal", type=_positive_float, help="focal length in px (default: fit the dancer)")
+    bv.add_argument("--yaw", type=finite_arg, help="camera yaw in degrees from the front (+: dancer's left)")
+    bv.add_argument("--pitch", type=finite_arg, help="camera elevation in degrees (+: from above)")
+    bv.add_argument("--distance", type=positive_arg, help="camera distance in m (default 4)")
+    bv.add_argument("--focal", type=positive_arg, help="focal length in px (default: fit the dancer)")
     bv.add_argument("--projection", choices=("perspective", "orthographic"), help="default perspective")
     bv.add_argument("--units", help="BVH length unit: auto (default), m, cm, mm, in, cmu")
     bv.add_argument("--up", choices=("x", "y", "z"), help="world up axis of the BVH (default y)")
@@ -162,41 +122,21 @@ def register(cmds: Commands) -> None:
         "input", type=Path, help="pose file (or anything `poses info` reads that holds one sequence)"
     )
     cl.add_argument("-o", "--output", type=Path, required=True, help="output pose file (.npz)")
-    cl.add_argument("--min-confidence", type=_fraction, default=0.1,
+    cl.add_argument("--min-confidence", type=fraction_arg, default=0.1,
                     help="points below this confidence are missing (default %(default)s; 0: off)")  # fmt: skip
     cl.add_argument("--no-outliers", action="store_true", help="skip outlier rejection")
-    cl.add_argument(
-        "--outlier-window",
-        type=int,
-        default=5,
-        help="running-median window, odd frames (default %(default)s)",
-    )
-    cl.add_argument("--outlier-deviation", type=_positive_float, default=0.5,
+    cl.add_argument("--outlier-window", type=int, default=5,
+                    help="running-median window, odd frames (default %(default)s)")  # fmt: skip
+    cl.add_argument("--outlier-deviation", type=positive_arg, default=0.5,
                     help="outlier distance from the running median, torso lengths (default %(default)s)")  # fmt: skip
-    cl.add_argument(
-        "--max-gap",
-        type=_count,
-        default=5,
-        help="fill gaps up to this many frames (default %(default)s; 0: off)",
-    )
-    cl.add_argument(
-        "--interpolation",
-        choices=("linear", "cubic"),
-        default="linear",
-        help="gap filling (default %(default)s)",
-    )
-    cl.add_argument(
-        "--smooth",
-        choices=("one-euro", "savgol", "none"),
-        default="one-euro",
-        help="smoother (default %(default)s)",
-    )
-    cl.add_argument(
-        "--min-cutoff",
-        type=_positive_float,
-        default=1.0,
-        help="One-Euro cutoff at rest, Hz (default %(default)s)",
-    )
+    cl.add_argument("--max-gap", type=count_arg, default=5,
+                    help="fill gaps up to this many frames (default %(default)s; 0: off)")  # fmt: skip
+    cl.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
+                    help="gap filling (default %(default)s)")  # fmt: skip
+    cl.add_argument("--smooth", choices=("one-euro", "savgol", "none"), default="one-euro",
+                    help="smoother (default %(default)s)")  # fmt: skip
+    cl.add_argument("--min-cutoff", type=positive_arg, default=1.0,
+                    help="One-Euro cutoff at rest, Hz (default %(default)s)")  # fmt: skip
     cl.add_argument("--beta", type=float, default=1.0,
                     help="One-Euro speed coefficient, Hz per torso length/s (default %(default)s)")  # fmt: skip
     cl.add_argument(
