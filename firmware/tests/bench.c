@@ -10,19 +10,6 @@ static uint16_t room(const bench_t *b)
     return (uint16_t)(BENCH_QUEUE - 1u - used);
 }
 
-void bench_init(bench_t *b, uint8_t nch)
-{
-    memset(b, 0, sizeof(*b));
-    b->byte_us = 10;
-    b->now = 1000;
-    dxl_dev_init(&b->dev, nch, NULL, b->now);
-    b->next_frame = b->now + DXL_FRAME_US;
-    /* The protocol tests (and the vectors recorded on ROBOTIS servos) are about the bus: the
-     * channels start as after the board's first move. bench_init_cold keeps the power-up. */
-    for (nch = 0; nch < b->dev.nch; nch++)
-        b->dev.ch[nch].start = DXL_START_DONE;
-}
-
 void bench_init_cold(bench_t *b, uint8_t nch)
 {
     memset(b, 0, sizeof(*b));
@@ -30,6 +17,15 @@ void bench_init_cold(bench_t *b, uint8_t nch)
     b->now = 1000;
     dxl_dev_init(&b->dev, nch, NULL, b->now);
     b->next_frame = b->now + DXL_FRAME_US;
+}
+
+void bench_init(bench_t *b, uint8_t nch)
+{
+    bench_init_cold(b, nch);
+    /* The protocol tests (and the vectors recorded on ROBOTIS servos) are about the bus: the
+     * channels start as after the board's first move. bench_init_cold keeps the power-up. */
+    for (nch = 0; nch < b->dev.nch; nch++)
+        b->dev.ch[nch].start = DXL_START_DONE;
 }
 
 void bench_clear(bench_t *b)

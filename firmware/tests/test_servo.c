@@ -48,43 +48,38 @@ static void frames(int n)
     }
 }
 
+/* Goal Position `goal` on channel `ch` (acknowledged), one servo frame, then the pulse is `q3`
+ * (1/8 us). A macro, so that a failure names the caller's line. */
+#define CHECK_GOAL_PULSE(ch, goal, q3)                                                             \
+    do {                                                                                           \
+        CHECK_EQ(wr((ch), 116, (goal), 4), DXL_ERR_NONE);                                          \
+        frames(1);                                                                                 \
+        CHECK_EQ(dxl_dev_pulse_q3(&dev, (ch)), (q3));                                              \
+    } while (0)
+
 void test_servo_pulse_map(void)
 {
     fresh(2);
     CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 0); /* torque off: no pulse */
     CHECK_EQ(on(0), DXL_ERR_NONE);
     CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 1500 * 8); /* tick 2048 -> 1500 us */
-    CHECK_EQ(wr(0, 116, 1024, 4), DXL_ERR_NONE);
-    frames(1); /* no profile: the pulse steps at once */
-    CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 500 * 8);
-    CHECK_EQ(wr(0, 116, 3072, 4), DXL_ERR_NONE);
-    frames(1);
-    CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 2500 * 8);
+    CHECK_GOAL_PULSE(0, 1024, 500 * 8); /* no profile: the pulse steps at once */
+    CHECK_GOAL_PULSE(0, 3072, 2500 * 8);
     /* Beyond +-90 deg the hard clamp holds the pulse at 500..2500 us. */
-    CHECK_EQ(wr(0, 116, 4095, 4), DXL_ERR_NONE);
-    frames(1);
-    CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 2500 * 8);
-    CHECK_EQ(wr(0, 116, 0, 4), DXL_ERR_NONE);
-    frames(1);
-    CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 500 * 8);
+    CHECK_GOAL_PULSE(0, 4095, 2500 * 8);
+    CHECK_GOAL_PULSE(0, 0, 500 * 8);
     /* Calibration: 1000 us at tick 0, 2000 us at tick 4095 -> tick 2048 = 1500.12 us. */
     CHECK_EQ(wr(1, 14, 1000, 2), DXL_ERR_NONE);
     CHECK_EQ(wr(1, 16, 2000, 2), DXL_ERR_NONE);
     CHECK_EQ(on(1), DXL_ERR_NONE);
     CHECK_EQ(dxl_dev_pulse_q3(&dev, 1), 12001); /* 1000*8 + 8000*2048/4095 = 12001.0 */
-    CHECK_EQ(wr(1, 116, 4095, 4), DXL_ERR_NONE);
-    frames(1);
-    CHECK_EQ(dxl_dev_pulse_q3(&dev, 1), 2000 * 8);
+    CHECK_GOAL_PULSE(1, 4095, 2000 * 8);
     /* Reverse mode (Drive Mode bit 0) mirrors the map. */
     CHECK_EQ(wr(1, 64, 0, 1), DXL_ERR_NONE);
     CHECK_EQ(wr(1, 10, 1, 1), DXL_ERR_NONE);
     CHECK_EQ(on(1), DXL_ERR_NONE);
-    CHECK_EQ(wr(1, 116, 4095, 4), DXL_ERR_NONE);
-    frames(1);
-    CHECK_EQ(dxl_dev_pulse_q3(&dev, 1), 1000 * 8);
-    CHECK_EQ(wr(1, 116, 0, 4), DXL_ERR_NONE);
-    frames(1);
-    CHECK_EQ(dxl_dev_pulse_q3(&dev, 1), 2000 * 8);
+    CHECK_GOAL_PULSE(1, 4095, 1000 * 8);
+    CHECK_GOAL_PULSE(1, 0, 2000 * 8);
     CHECK_EQ(dxl_dev_pulse_q3(&dev, 7), 0); /* no such channel */
 }
 
@@ -203,9 +198,7 @@ void test_servo_homing_offset(void)
     CHECK_EQ(wr(0, 20, 100, 4), DXL_ERR_NONE);
     CHECK_EQ(get(0, 132), 2048 + 100); /* Present = actual + offset */
     CHECK_EQ(on(0), DXL_ERR_NONE);
-    CHECK_EQ(wr(0, 116, 2148, 4), DXL_ERR_NONE);
-    frames(1);
-    CHECK_EQ(dxl_dev_pulse_q3(&dev, 0), 1500 * 8); /* goal 2148 = actual 2048 */
+    CHECK_GOAL_PULSE(0, 2148, 1500 * 8); /* goal 2148 = actual 2048 */
     CHECK_EQ(wr(0, 64, 0, 1), DXL_ERR_NONE);
     /* Outside +-1024 the offset is stored but ignored (XL430 Position Control Mode). */
     CHECK_EQ(wr(0, 20, -131073, 4), DXL_ERR_NONE);
