@@ -19,7 +19,6 @@ def register(cmds: Commands) -> None:
         "a thala at three speeds, danced by several dancers, filmed by varied cameras, with detector "
         "noise and dropped keypoints. Writes DIR/take_NNN.npz, DIR/index.json and DIR/README.md. "
         "The same --seed gives the same corpus. The output is free to redistribute (CC0-1.0).",
-        raw=False,
     )
     p.add_argument(
         "-o", "--out", required=True, metavar="DIR", help="output folder (new, empty, or a corpus)"

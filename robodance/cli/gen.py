@@ -222,7 +222,6 @@ def register(cmds: Commands) -> None:
         "with N above it trains the extra epochs at the schedule's final rate, and N below it stops "
         "part-way down the decay (a warning says so). Ctrl-C keeps the finished epochs and prints the "
         "command that resumes.",
-        raw=False,
     )
     p.add_argument(
         "--preset",
@@ -244,12 +243,12 @@ def register(cmds: Commands) -> None:
     )
     p.set_defaults(func=_train)
 
-    p = cmds.command("export", "export a trained run to ONNX (needs torch)", "Export a run's latest checkpoint as an ONNX step graph with its metadata.", raw=False)  # fmt: skip
+    p = cmds.command("export", "export a trained run to ONNX (needs torch)", "Export a run's latest checkpoint as an ONNX step graph with its metadata.")  # fmt: skip
     p.add_argument("run", help="run folder (or checkpoint file) written by `robodance train`")
     p.add_argument("-o", "--output", required=True, help="output .onnx file")
     p.set_defaults(func=_export)
 
-    p = cmds.command("generate", "generate a dance as a pose sequence (no torch)", "Generate dance with an ONNX generator model (default: the shipped one).", raw=False)  # fmt: skip
+    p = cmds.command("generate", "generate a dance as a pose sequence (no torch)", "Generate dance with an ONNX generator model (default: the shipped one).")  # fmt: skip
     p.add_argument("--model", help="ONNX model from `robodance export` (default: the shipped model)")
     p.add_argument("--seconds", type=float, help="length of the dance, s (required without --music)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -268,7 +267,7 @@ def register(cmds: Commands) -> None:
     p.set_defaults(func=_generate)
 
     p = cmds.command("evaluate", "compare generator models with real dance (no torch)", "FID_k, FID_g, Div_k, Div_g, jerk, bone-length consistency and next-frame "
-                       "accuracy of generated dance against real data, with the real-vs-real floor.", raw=False)  # fmt: skip
+                       "accuracy of generated dance against real data, with the real-vs-real floor.")  # fmt: skip
     p.add_argument(
         "--model", action="append", help="ONNX model (repeat to compare; default: the shipped model)"
     )

@@ -32,7 +32,6 @@ def register(cmds: Commands) -> None:
         "list the Dynamixel servos on a serial port (IDs, models, firmware)",
         "PING the servos on a port at one or more baud rates. Without --ids a broadcast "
         "PING is used (about 1 s per baud). Exit 0 when servos were found, 1 when none.",
-        raw=False,
     )
     p.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyUSB0")
     p.add_argument(
@@ -56,7 +55,6 @@ def register(cmds: Commands) -> None:
         "doctor",
         "check a servo bus against a robot config (IDs, models, voltage, errors, latency)",
         "Exit 0 when healthy, 1 when something needs fixing (each problem says how).",
-        raw=False,
     )
     add_port_options(p)
     p.add_argument("--reboot", action="store_true", help="REBOOT servos that report a hardware error")
@@ -68,7 +66,6 @@ def register(cmds: Commands) -> None:
         "Torque stays off: move the joints by hand. Interactive by default (each joint to "
         "its zero, then a little in its positive direction); --from-current-pose takes the pose the "
         "robot is in as its home pose. The config keeps its comments.",
-        raw=False,
     )
     add_port_options(p)
     p.add_argument("--from-current-pose", action="store_true",
@@ -93,7 +90,6 @@ def register(cmds: Commands) -> None:
         "serve a virtual Dynamixel bus for a robot on a pseudo-terminal",
         "The robot's servos, with their control tables, answer Protocol 2.0 on a pty "
         "until Ctrl-C. Point --port of play, scan, doctor and calibrate at the printed path.",
-        raw=False,
     )
     p.add_argument("--robot", default="robodancer", help="robot name or config path (default %(default)s)")
     p.add_argument(

@@ -87,7 +87,6 @@ def register(cmds: Commands) -> None:
         "tap tempo: press Space or Enter on every beat",
         "Press Space or Enter on every beat, then q (or Ctrl-D) to finish; prints the tempo. "
         "Lines holding a number are taken as tap times in seconds (for scripts).",
-        raw=False,
     )
     t.add_argument(
         "--reset-after", type=float, default=3.0, help="a pause longer than this (s) starts over (default 3)"
@@ -98,7 +97,6 @@ def register(cmds: Commands) -> None:
         "click",
         "write a click track or drum loop with a known beat grid",
         "Write a synthetic click track (or --drums loop) at a tempo and thala.",
-        raw=False,
     )
     c.add_argument("--bpm", type=_bpm, required=True, help="tempo, 30-300 BPM")
     c.add_argument("--thala", default="adi", help="thala whose sam and angas are accented (default adi)")

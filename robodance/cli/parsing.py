@@ -5,6 +5,7 @@ place for the CLI, the library and the studio)."""
 from __future__ import annotations
 
 import argparse
+import inspect
 from typing import Any, TypeAlias
 
 __all__ = ["Commands", "Subparsers", "add_port_options"]
@@ -20,11 +21,13 @@ class Commands:
         self.common = common
 
     def command(
-        self, name: str, help: str, description: str | None = None, *, raw: bool = True, **kw: Any
+        self, name: str, help: str, description: str | None = None, **kw: Any
     ) -> argparse.ArgumentParser:
-        """Add subcommand ``name``. ``raw`` keeps the description's (and epilog's) own line breaks;
-        ``raw=False`` lets argparse wrap them."""
-        if raw:
+        """Add subcommand ``name``. A description or epilog with line breaks of its own (a
+        docstring) is shown as written, dedented; one paragraph is wrapped to the terminal."""
+        if description:
+            description = inspect.cleandoc(description)
+        if any("\n" in (t or "") for t in (description, kw.get("epilog"))):
             kw["formatter_class"] = argparse.RawDescriptionHelpFormatter
         parser: argparse.ArgumentParser = self.sub.add_parser(
             name, parents=[self.common], help=help, description=description, **kw

@@ -53,7 +53,6 @@ def register(cmds: Commands) -> None:
         "OpenPose JSON folder or BVH -> pose file (.npz)",
         "Import OpenPose JSON (a folder of *_keypoints.json) or BVH motion capture into "
         "the pose format. A folder of several BVH files (or OpenPose folders) needs -o a folder.",
-        raw=False,
     )
     imp.add_argument("src", type=Path, help="OpenPose folder, .bvh file, or a folder of them")
     imp.add_argument("-o", "--output", type=Path, required=True, help="output .npz (or a folder for many)")
@@ -99,13 +98,13 @@ def register(cmds: Commands) -> None:
     imp.set_defaults(func=cmd_import)
 
     # export
-    exp = actions.command("export", "pose file -> OpenPose JSON folder", cmd_export.__doc__, raw=False)
+    exp = actions.command("export", "pose file -> OpenPose JSON folder", cmd_export.__doc__)
     exp.add_argument("input", type=Path, help="pose file (.npz)")
     exp.add_argument("--openpose", type=Path, required=True, metavar="DIR", help="output folder")
     exp.set_defaults(func=cmd_export)
 
     # info
-    inf = actions.command("info", "frames, fps, coverage per keypoint", cmd_info.__doc__, raw=False)
+    inf = actions.command("info", "frames, fps, coverage per keypoint", cmd_info.__doc__)
     inf.add_argument("file", type=Path, help="pose file, BVH, OpenPose folder, or a folder of them")
     inf.add_argument("--json", action="store_true", help="print JSON instead of a table")
     inf.set_defaults(func=cmd_info)
@@ -116,7 +115,6 @@ def register(cmds: Commands) -> None:
         "threshold, outliers, gap filling, smoothing, normalisation, resampling",
         "Clean a pose sequence. Steps run in this order: confidence threshold, outlier "
         "rejection, gap filling, smoothing, normalisation, resampling (see docs/poses.md).",
-        raw=False,
     )
     cl.add_argument(
         "input", type=Path, help="pose file (or anything `poses info` reads that holds one sequence)"
@@ -158,7 +156,7 @@ def register(cmds: Commands) -> None:
     cl.set_defaults(func=cmd_clean)
 
     # show
-    sh = actions.command("show", "stick-figure animation to MP4 or GIF", cmd_show.__doc__, raw=False)
+    sh = actions.command("show", "stick-figure animation to MP4 or GIF", cmd_show.__doc__)
     sh.add_argument(
         "file", type=Path, help="pose file (or anything `poses info` reads that holds one sequence)"
     )

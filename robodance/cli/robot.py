@@ -50,12 +50,12 @@ def register(cmds: Commands) -> None:
 
     r = cmds.command("robots", "list the built-in robots, or show one", ROBOTS_DOC)
     rsub = cmds.nested(r, "robots_command", "{list,show,init}")
-    rsub.command("list", "list the built-in robots (the default)", raw=False)
-    show = rsub.command("show", "joints, limits and keypoints of one robot", raw=False)
+    rsub.command("list", "list the built-in robots (the default)")
+    show = rsub.command("show", "joints, limits and keypoints of one robot")
     show.add_argument("robot", help="robot name or config path")
     show.add_argument("--picture", type=Path, default=None, metavar="PNG",
                       help="also draw the robot at home from the front with its keypoints labelled")  # fmt: skip
-    init = rsub.command("init", "draft a robot config (TOML) from an MJCF as published", raw=False)
+    init = rsub.command("init", "draft a robot config (TOML) from an MJCF as published")
     init.add_argument("mjcf", type=Path, help="the robot's MJCF (e.g. a model collection's robot.xml)")
     init.add_argument("-o", "--output", type=Path, required=True, help="config to write (.toml)")
     init.add_argument("--name", default=None, help="robot name (default: the MJCF file's stem)")
