@@ -91,6 +91,19 @@ def _signed(v: int) -> int:
     return v - (1 << 32) if v >= 1 << 31 else v
 
 
+def _torque(port: Any, ph: Any, ids: Sequence[int], on: int) -> None:
+    """Torque Enable := ``on`` on each servo, acknowledged (the examples' first and last step)."""
+    for dxl_id in ids:
+        assert ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, on) == (sdk.COMM_SUCCESS, 0)
+
+
+def _finish(port: Any, ph: Any, ids: Sequence[int], group: Any) -> None:
+    """How the group examples end: the read group cleared, torque off, the port closed."""
+    group.clearParam()
+    _torque(port, ph, ids, 0)
+    port.closePort()
+
+
 # --- the examples --------------------------------------------------------------------------------
 
 
@@ -168,10 +181,7 @@ def _sync_loop(sim: Rdsim, ids: tuple[int, int], keys: Keys, fast: bool) -> list
             raise AssertionError("the servos never reached the goal")
         out.append((goals[index], p1, p2))
         index = 1 - index
-    sr.clearParam()
-    for dxl_id in ids:
-        assert ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, 0) == (sdk.COMM_SUCCESS, 0)
-    port.closePort()
+    _finish(port, ph, ids, sr)
     return out
 
 
@@ -183,8 +193,7 @@ def _bulk_loop(sim: Rdsim, ids: tuple[int, int], keys: Keys, fast: bool) -> list
     out: list[tuple[int, int, int]] = []
     goals, leds, index = [DXL_MINIMUM_POSITION_VALUE, DXL_MAXIMUM_POSITION_VALUE], [0, 1], 0
     dxl1, dxl2 = ids
-    for dxl_id in ids:
-        assert ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, 1) == (sdk.COMM_SUCCESS, 0)
+    _torque(port, ph, ids, 1)
     assert br.addParam(dxl1, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION)
     assert br.addParam(dxl2, ADDR_LED_RED, LEN_LED_RED)
     while True:
@@ -207,10 +216,7 @@ def _bulk_loop(sim: Rdsim, ids: tuple[int, int], keys: Keys, fast: bool) -> list
             raise AssertionError("the servo never reached the goal")
         out.append((goals[index], position, led))
         index = 1 - index
-    br.clearParam()
-    for dxl_id in ids:
-        assert ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, 0) == (sdk.COMM_SUCCESS, 0)
-    port.closePort()
+    _finish(port, ph, ids, br)
     return out
 
 
@@ -250,9 +256,7 @@ def ex_indirect_address(sim: Rdsim, dxl_id: int, keys: Keys) -> list[tuple[int, 
         assert (result, error) == (sdk.COMM_SUCCESS, 0)
         out.append((goals[index], position, moving, led))
         index = 1 - index
-    sr.clearParam()
-    assert ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, 0) == (sdk.COMM_SUCCESS, 0)
-    port.closePort()
+    _finish(port, ph, [dxl_id], sr)
     return out
 
 
