@@ -4,6 +4,7 @@ and playing three robots of two kinds in simulation and on three virtual buses i
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -129,59 +130,63 @@ def _vbuses(trio: Ensemble, **kw: object) -> list[VBus]:
     return out
 
 
-def test_three_virtual_buses_in_step(trio: Ensemble) -> None:
-    trio = _slow_watchdog(trio)
-    vbs = _vbuses(trio)
+@pytest.fixture
+def trio_on_buses(trio: Ensemble) -> Iterator[tuple[Ensemble, list[VBus], list[DynamixelBackend]]]:
+    """The trio (with a slow watchdog) on three virtual buses and a connected backend on each;
+    the buses stop at the end of the test."""
+    slow = _slow_watchdog(trio)
+    vbs = _vbuses(slow)
     try:
-        backends = [DynamixelBackend(m.robot, vb.port) for m, vb in zip(trio.members, vbs, strict=True)]
+        backends = [DynamixelBackend(m.robot, vb.port) for m, vb in zip(slow.members, vbs, strict=True)]
         for be in backends:
             be.connect()
-        rep = play_ensemble(trio, backends)
-        for be in backends:
-            be.close()
-        assert rep.completed
-        assert len(rep.spread) == rep.ticks
-        # Every robot got a goal every tick.
-        for vb, m in zip(vbs, trio.members, strict=True):
-            per_servo = len(
-                [w for w in vb.goal_writes if w.servo_id == m.robot.joints[0].servo_id and w.accepted]
-            )
-            assert per_servo >= rep.ticks
+        yield slow, vbs, backends
     finally:
         for vb in vbs:
             vb.stop()
 
 
-def test_a_fault_on_one_robot_stops_them_all(trio: Ensemble) -> None:
-    trio = _slow_watchdog(trio)
-    vbs = _vbuses(trio)
-    try:
-        backends = [DynamixelBackend(m.robot, vb.port) for m, vb in zip(trio.members, vbs, strict=True)]
-        for be in backends:
-            be.connect()
-        victim = trio.members[2].robot.joints[0].servo_id
-        n = [0]
+def test_three_virtual_buses_in_step(
+    trio_on_buses: tuple[Ensemble, list[VBus], list[DynamixelBackend]],
+) -> None:
+    trio, vbs, backends = trio_on_buses
+    rep = play_ensemble(trio, backends)
+    for be in backends:
+        be.close()
+    assert rep.completed
+    assert len(rep.spread) == rep.ticks
+    # Every robot got a goal every tick.
+    for vb, m in zip(vbs, trio.members, strict=True):
+        per_servo = len(
+            [w for w in vb.goal_writes if w.servo_id == m.robot.joints[0].servo_id and w.accepted]
+        )
+        assert per_servo >= rep.ticks
 
-        class Step:
-            def __call__(self, dt: float) -> None:
-                n[0] += 1
-                if n[0] == 15:
-                    vbs[2].silence(victim)
-                for be in backends:
-                    be.advance(dt)
 
-        with pytest.raises(BusError, match="member 'centre'"):
-            play_ensemble(trio, backends, step=Step())
-        for be in backends:
-            be.close()
-        # The others stopped by their stop policy (hold: torque on, goal = present).
-        for vb, m in zip(vbs[:2], trio.members[:2], strict=True):
-            assert m.robot.stop_policy == "hold"
-            for s in vb.bus.servos.values():
-                assert s.torque
-    finally:
-        for vb in vbs:
-            vb.stop()
+def test_a_fault_on_one_robot_stops_them_all(
+    trio_on_buses: tuple[Ensemble, list[VBus], list[DynamixelBackend]],
+) -> None:
+    trio, vbs, backends = trio_on_buses
+    victim = trio.members[2].robot.joints[0].servo_id
+    n = [0]
+
+    class Step:
+        def __call__(self, dt: float) -> None:
+            n[0] += 1
+            if n[0] == 15:
+                vbs[2].silence(victim)
+            for be in backends:
+                be.advance(dt)
+
+    with pytest.raises(BusError, match="member 'centre'"):
+        play_ensemble(trio, backends, step=Step())
+    for be in backends:
+        be.close()
+    # The others stopped by their stop policy (hold: torque on, goal = present).
+    for vb, m in zip(vbs[:2], trio.members[:2], strict=True):
+        assert m.robot.stop_policy == "hold"
+        for s in vb.bus.servos.values():
+            assert s.torque
 
 
 def test_ensemble_file_mistakes(tmp_path: Path) -> None:
