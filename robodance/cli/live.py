@@ -50,6 +50,8 @@ def register(commands: Commands) -> None:
         "--bpm", type=float, help="a steady tempo (with --music: the song's, if detection is wrong)"
     )
     mus.add_argument("--thala", default="adi", help="the song's thala (default adi)")
+    mus.add_argument("--no-warp", action="store_true",
+                     help="follow the beat by the model's conditioning only (no bar-by-bar time warp)")  # fmt: skip
     p.set_defaults(func=run)
 
 
@@ -78,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     opt = LiveOptions(port=args.port, seconds=args.seconds, seed=args.seed, model=args.model, bpm=args.bpm,
                       music=args.music, thala=args.thala, tap=args.tap, record=args.record,
                       telemetry=args.telemetry, plot=args.plot, control=args.control,
-                      temperature=args.temperature, energy=args.energy, mirror=args.mirror, baud=args.baud)  # fmt: skip
+                      temperature=args.temperature, energy=args.energy, mirror=args.mirror, baud=args.baud, warp=not args.no_warp)  # fmt: skip
     if args.seconds is None:
         log.warning("dancing until Ctrl-C (the robot then stops by its stop policy)")
     with session_signals():

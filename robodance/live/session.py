@@ -91,6 +91,7 @@ class LiveOptions:
         mirror: Start mirrored.
         baud: Bus baud rate (None: the config's).
         lookahead: Checked dance kept ahead of the playhead, s (>= 0.5).
+        warp: Time-warp the generated dance onto the beats a bar at a time (strokes on beats).
     """
 
     port: str | None = None
@@ -110,6 +111,7 @@ class LiveOptions:
     mirror: bool = False
     baud: int | None = None
     lookahead: float = 0.6
+    warp: bool = True
 
 
 @dataclass
@@ -138,11 +140,12 @@ def _beat_clock(opt: LiveOptions, bpm_default: float, now: Callable[[], float]) 
     return SteadyBeat(bpm), None
 
 
-def build_source(robot: RobotConfig, opt: LiveOptions, *, telemetry: Any = None,
-                 controls: Controls | None = None) -> tuple[LiveSource, Any]:  # fmt: skip
-    """The live source of ``opt`` on ``robot`` (and the decoded song, or None)."""
+def build_source(robot: RobotConfig, opt: LiveOptions, *, telemetry: Any = None, controls: Controls | None = None,
+                 beats: BeatClock | None = None) -> tuple[LiveSource, Any]:  # fmt: skip
+    """The live source of ``opt`` on ``robot`` (and the decoded song, or None); ``beats``
+    replaces the beat clock ``opt`` describes (a bench's grid)."""
     from robodance.generate.runtime import Generator
-    from robodance.live.feed import GeneratorFeed
+    from robodance.live.feed import GeneratorFeed, WarpedFeed
     from robodance.live.retarget import CausalRetargeter
     from robodance.robot.model import load_model
 
@@ -151,14 +154,16 @@ def build_source(robot: RobotConfig, opt: LiveOptions, *, telemetry: Any = None,
     if opt.energy not in range(1, 6):
         raise UsageError(f"--energy must be 1-5, got {opt.energy}")
     gen = Generator.load(opt.model)
-    feed = GeneratorFeed(gen, opt.seed)
+    base = GeneratorFeed(gen, opt.seed)
     holder: dict[str, LiveSource] = {}
 
     def now() -> float:
         src = holder.get("source")
         return float(src._tau) if src is not None else 0.0
 
-    beats, song = _beat_clock(opt, float(gen.codec.bpm), now)
+    clock, song = _beat_clock(opt, float(gen.codec.bpm), now)
+    beats = clock if beats is None else beats
+    feed: GeneratorFeed | WarpedFeed = WarpedFeed(base, beats) if opt.warp else base
     settings = Settings(energy=opt.energy, mirror=opt.mirror, temperature=opt.temperature)
     if controls is None:
         controls = Controls(settings)
@@ -176,7 +181,9 @@ def build_source(robot: RobotConfig, opt: LiveOptions, *, telemetry: Any = None,
 
         controls.on_bpm = set_bpm
     rm = load_model(robot)
-    rt = CausalRetargeter(robot, feed.fps, feed.calibration(), model=rm)
+    # The feed is the model's own output, smooth and without a detector's jitter: the One-Euro
+    # filter (for camera keypoints) would only add its lag (bench/bench_live.py measured it).
+    rt = CausalRetargeter(robot, feed.fps, feed.calibration(), model=rm, min_cutoff=0.0)
     source = LiveSource(robot, feed, rt, beats, controls, seconds=opt.seconds, telemetry=telemetry,
                         record=opt.record is not None, lookahead=opt.lookahead)  # fmt: skip
     holder["source"] = source

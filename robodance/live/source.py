@@ -308,7 +308,7 @@ class LiveSource:
         if self._end is not None and self._fin_t is None:
             # From here on at real time: the end is reached (end - tau) s of play later.
             self._fin_t = self._t_prev
-            self._fin_duration = self._t_prev + (self._end * self.dt - tau) - self.robot_config.servo_lag
+            self._fin_duration = self._t_prev + (self._end * self.dt - tau)
         self._series(t, tau, margin, rate)
         if self._worker is None:
             self._trim(tau)
