@@ -11,8 +11,12 @@ Steer it through ``--control SOCKET`` (one command a line: ``energy up``, ``mirr
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
+import sys
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -55,6 +59,29 @@ def register(commands: Commands) -> None:
     p.set_defaults(func=run)
 
 
+@contextlib.contextmanager
+def _panel(controls: Any) -> Iterator[None]:
+    """The key panel when stdin is a terminal (cbreak mode, restored on the way out)."""
+    if not sys.stdin.isatty():
+        yield
+        return
+    import termios
+    import tty
+
+    fd = sys.stdin.fileno()
+    saved = termios.tcgetattr(fd)
+    tty.setcbreak(fd)
+    termios.tcflush(fd, termios.TCIFLUSH)  # keys typed before the dance are not commands
+    print(PANEL_HELP, file=sys.stderr)
+    panel = KeyPanel(fd, controls, sys.stderr)
+    try:
+        yield
+    finally:
+        panel.close()
+        termios.tcsetattr(fd, termios.TCSADRAIN, saved)
+        print(file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     from robodance.live.session import LiveOptions, run_live
     from robodance.play import exit_status, session_signals
@@ -83,8 +110,11 @@ def run(args: argparse.Namespace) -> int:
                       temperature=args.temperature, energy=args.energy, mirror=args.mirror, baud=args.baud, warp=not args.no_warp)  # fmt: skip
     if args.seconds is None:
         log.warning("dancing until Ctrl-C (the robot then stops by its stop policy)")
-    with session_signals():
-        res = run_live(robot, opt)
+    from robodance.live.control import Controls
+
+    controls = Controls()
+    with session_signals(), _panel(controls):
+        res = run_live(robot, opt, controls=controls)
     rep, st = res.report, res.stats
     where = f"on {robot.name} at {args.port}" if args.port else f"on {robot.name} in simulation"
     print(f"danced {rep.dance_time:.1f} s live {where} ({rep.stop_reason}); {st.chunks} windows checked, "
@@ -96,3 +126,59 @@ def run(args: argparse.Namespace) -> int:
     if args.telemetry is not None and args.port is None:
         print(f"wrote {args.telemetry}")
     return exit_status(rep)
+
+
+#: Panel keys -> steering commands.
+KEYS = {"+": "energy up", "=": "energy up", "-": "energy down", "m": "mirror", "h": "hold", "0": "home",
+        "d": "dance", " ": "tap", "q": "finish"}  # fmt: skip
+PANEL_HELP = "keys: + / - energy, m mirror, h hold, 0 home, d dance, Space tap, q finish"
+
+
+class KeyPanel:
+    """The terminal control panel: single keys from ``fd`` become steering commands, and a line of
+    live figures is redrawn on ``out`` twice a second. Runs in a thread; :meth:`close` ends it."""
+
+    def __init__(self, fd: int, controls: Any, out: Any, *, period: float = 0.5) -> None:
+        import threading
+
+        self.fd, self.controls, self.out, self.period = fd, controls, out, period
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="live-panel", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        import os
+        import select
+        import time
+
+        next_draw = 0.0
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.fd], [], [], 0.05)
+            if ready:
+                data = os.read(self.fd, 64)
+                if not data:
+                    return
+                for ch in data.decode("utf-8", "replace"):
+                    cmd = KEYS.get(ch)
+                    if cmd is not None:
+                        self.controls.answer(cmd)
+            now = time.monotonic()
+            if now >= next_draw:
+                next_draw = now + self.period
+                self._draw()
+
+    def _draw(self) -> None:
+        try:
+            f = self.controls.figures()
+            s = self.controls.settings()
+        except Exception:  # figures before the dance starts
+            return
+        line = (f"\r{s.describe()} | tempo {f.get('tempo', 0):.1f} BPM, beat {f.get('beat_phase', 0):.2f} | "
+                f"look-ahead {f.get('margin', 0):.2f} s | worst load {100 * f.get('worst_load', 0):.0f} % | "
+                f"rate {f.get('rate', 1):.2f}   ")  # fmt: skip
+        self.out.write(line)
+        self.out.flush()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
