@@ -6,10 +6,8 @@ import pytest
 
 from robodance.robot.config import RobotConfig, load_robot
 from tests.hardware.conftest import _fresh_logging, make_vbus
-from tests.test_ensemble import _sdk_slack
 
-# _sdk_slack (autouse): a loaded host descheduling the bus threads is not a lost servo.
-__all__ = ["_fresh_logging", "_sdk_slack", "make_vbus"]
+__all__ = ["_fresh_logging", "make_vbus"]
 
 
 @pytest.fixture(scope="session")

@@ -17,7 +17,8 @@ from robodance.robot.config import RobotConfig
 from robodance.robot.feasibility import check_feasibility
 from robodance.telemetry import PHASES
 
-pytestmark = pytest.mark.xdist_group("serial")
+# sdk_slack: a loaded host descheduling the bus threads is not a lost servo (tests/sdk_slack.py).
+pytestmark = [pytest.mark.xdist_group("serial"), pytest.mark.usefixtures("sdk_slack")]
 
 Cli = Callable[..., tuple[int, str, str]]
 
