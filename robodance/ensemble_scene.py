@@ -52,13 +52,16 @@ class EnsembleScene:
     geoms: list[npt.NDArray[np.intp]]
 
     def data_at(self, poses: list[F64], data: mujoco.MjData | None = None) -> mujoco.MjData:
-        """MjData with every member at its pose (J,) rad, kinematics computed."""
+        """MjData with every member at its pose (J,) rad: kinematics, contacts and the cameras'
+        and lights' poses computed (``mj_kinematics`` alone leaves a camera at the origin)."""
         import mujoco
 
         d = data if data is not None else mujoco.MjData(self.model)
         for adr, q in zip(self.qpos, poses, strict=True):
             d.qpos[adr] = q
         mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_comPos(self.model, d)
+        mujoco.mj_camlight(self.model, d)
         mujoco.mj_collision(self.model, d)
         return d
 
@@ -105,9 +108,11 @@ def build_scene(ens: Ensemble) -> EnsembleScene:
         right = np.array([1.0, 0.0, 0.0])
     right /= np.linalg.norm(right)
     up = np.cross(right, fwd)
-    cam = wb.add_camera(pos=eye.tolist(), fovy=50.0)
+    # A camera looks along its -z with x to the image right: the frame's columns are right, up, -fwd.
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.column_stack([right, up, -fwd]).ravel())
+    cam = wb.add_camera(pos=eye.tolist(), quat=quat.tolist(), fovy=50.0)
     cam.name = "audience"
-    cam.alt.xyaxes = [*right.tolist(), *up.tolist()]
     try:
         model = parent.compile()
     except Exception as e:
