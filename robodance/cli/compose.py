@@ -68,6 +68,84 @@ def register(cmds: Commands) -> None:
     e.add_argument("--robot", help="robot name or config path (default: the choreography's)")
     e.set_defaults(func=run_edit, ops=[])
 
+    g = cmds.command(
+        "group",
+        "a group dance: the parts of several robots generated together, as an ensemble folder",
+        GROUP_DOC,
+    )
+    g.add_argument("--robots", required=True, metavar="R1,R2,...",
+                   help="one robot (name or config path) per dancer, in order on the floor (left to right)")  # fmt: skip
+    g.add_argument(
+        "-o", "--output", type=Path, required=True, help="folder to write (the ensemble and its parts)"
+    )
+    g.add_argument(
+        "--relation", default="together", help="together (default) or dialogue (call and response)"
+    )
+    g.add_argument("--seconds", type=float, default=20.0, help="length, s (whole phrases; default 20)")
+    g.add_argument("--bpm", type=float, default=90.0, help="the beat the phrases count in (default 90)")
+    g.add_argument("--phrase-beats", type=int, default=8, help="beats per phrase (default 8)")
+    g.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    g.add_argument("--temperature", type=float, default=1.0, help="the model's temperature (default 1)")
+    g.add_argument("--candidates", type=int, default=6,
+                   help="roll-outs per phrase to couple from (default 6; 1: independent parts)")  # fmt: skip
+    g.add_argument("--spacing", type=float, default=1.0, help="m between robots on the floor (default 1.0)")
+    g.add_argument("--model", help="generator model (default: the shipped one)")
+    g.set_defaults(func=run_group)
+
+
+GROUP_DOC = """Generate a group dance whose parts are conditioned on each other (not generated alone),
+retarget each part to its robot, and write a folder that `robodance check` and `robodance play`
+take: NAME.ensemble.toml (the robots side by side, facing the audience) with a choreography and
+the poses of each part. `--relation together`: everyone dances, each phrase coupled to the
+neighbour's (the accents travel round the group); `--relation dialogue`: call and response, each
+answer primed by the call and chosen to echo it. Prints how strongly the parts are coupled, and
+what independently generated parts would score.
+
+  robodance group --robots robodancer,marionette,robodancer -o trio-gen
+  robodance check trio-gen/group.ensemble.toml && robodance play trio-gen/group.ensemble.toml --sim
+"""
+
+
+def run_group(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from robodance.compose.group import GroupOptions, generate_group, write_group
+    from robodance.generate.runtime import Generator
+    from robodance.io import check_output_path
+    from robodance.robot.config import load_robot
+
+    check_output_path(args.output, allow_dir=True)
+    if not args.spacing > 0 or args.spacing > 20:
+        raise UsageError(f"--spacing must be > 0 and at most 20 m, got {args.spacing:g}")
+    names = [r.strip() for r in args.robots.split(",") if r.strip()]
+    robots = [load_robot(n) for n in names]
+    options = GroupOptions(dancers=len(robots), seconds=args.seconds, relation=args.relation, bpm=args.bpm,
+                           phrase_beats=args.phrase_beats, seed=args.seed, temperature=args.temperature,
+                           candidates=args.candidates)  # fmt: skip
+    options.check()
+    dance = generate_group(Generator.load(args.model), options)
+    ens_path = write_group(dance, robots, args.output, spacing=args.spacing, verify=_no_collisions)
+    coupled = float(np.mean(dance.coupled)) if dance.coupled else 0.0
+    alone = float(np.mean(dance.independent)) if dance.independent else 0.0
+    print(f"generated {len(robots)} parts {args.relation}, {dance.parts[0].duration:.1f} s; coupling {coupled:.2f} "
+          f"(independently generated parts: {alone:.2f})")  # fmt: skip
+    print(
+        f"wrote {ens_path} (check it: robodance check {ens_path}; play it: robodance play {ens_path} --sim)"
+    )
+    return 0
+
+
+def _no_collisions(ensemble: Path) -> None:
+    """The group's parts danced together must not collide (else the folder is not written)."""
+    from robodance.ensemble import load_ensemble
+    from robodance.ensemble_scene import build_scene, check_collisions
+    from robodance.errors import InfeasibleError
+
+    ens = load_ensemble(ensemble)
+    hits = check_collisions(ens, build_scene(ens))
+    if hits:
+        raise InfeasibleError(f"the robots collide: {hits[0].describe()}; give a larger --spacing")
+
 
 class _Op(argparse.Action):
     """Collects the edit flags in command-line order into ``ops``."""
