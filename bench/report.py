@@ -21,6 +21,7 @@ ORDER = (
     "hardware",
     "firmware",
     "music",
+    "studio",
 )
 
 HEADER = """# Benchmarks

@@ -40,13 +40,12 @@ def register(commands: Commands) -> None:
 def run(args: argparse.Namespace) -> int:
     import webbrowser
 
-    from robodance.studio.server import DEFAULT_HOST, StudioOptions, StudioServer, has_display, is_loopback
+    from robodance.studio.server import DEFAULT_HOST, StudioOptions, StudioServer, has_display
 
-    host = args.host or DEFAULT_HOST
-    if not is_loopback(host):
-        print(f"robodance: warning: serving on {host}: other computers can reach the studio; anyone with "
-              "the address (it carries the token) can read and write the scores in its folder")  # fmt: skip
-    server = StudioServer(StudioOptions(args.file, args.robot, args.music, host, args.port))
+    # A host other than 127.0.0.1 is logged as a warning by the server (what it exposes, to whom).
+    server = StudioServer(
+        StudioOptions(args.file, args.robot, args.music, args.host or DEFAULT_HOST, args.port)
+    )
     print(f"robodance studio: {server.studio.folder.root}")
     print(f"  open {server.url}", flush=True)
     if not args.no_browser and has_display():

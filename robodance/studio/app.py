@@ -122,6 +122,10 @@ def create_app(studio: Studio, token: str, *, allowed_hosts: set[str] | None = N
     def song(_: Request, __: Any) -> Any:
         return studio.song()
 
+    def song_audio(_: Request, __: Any) -> Response:
+        path = studio.song_path()
+        return FileResponse(path, headers={"Cache-Control": "no-store"})
+
     def save(_: Request, a: Any) -> Any:
         return studio.save(a.get("path"))
 
@@ -149,6 +153,7 @@ def create_app(studio: Studio, token: str, *, allowed_hosts: set[str] | None = N
         Route("/api/render", api(render)),
         Route("/api/render/{key}/{name}.bin", api(array)),
         Route("/api/song", api(song)),
+        Route("/api/song/audio", api(song_audio)),
         Route("/api/save", api(save, body=True), methods=["POST"]),
         Route("/api/export", api(export, body=True), methods=["POST"]),
     ]

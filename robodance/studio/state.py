@@ -198,6 +198,15 @@ class Studio:
             raise UsageError(f"unknown array {name!r}; valid: {', '.join(arrays)}")
         return np.ascontiguousarray(arrays[name], dtype="<f4").tobytes()
 
+    def song_path(self) -> Path:
+        """The open score's song file (for the page's audio player)."""
+        with self._lock:
+            doc = self._doc()
+            song = doc.song if isinstance(doc, ScoreDocument) else None
+        if song is None:
+            raise UsageError("the open piece has no song")
+        return song
+
     def song(self) -> dict[str, Any]:
         """The song's waveform (min/max per bin) and length, or ``{"song": None}``."""
         with self._lock:

@@ -69,3 +69,36 @@ def test_the_wheel_ships_the_page_and_serves_it_without_node(tmp_path: Path) -> 
     where, status, has_title, js_status, js_len = json.loads(res.stdout.strip().splitlines()[-1])
     assert where.startswith(str(tmp_path / "site"))
     assert (status, has_title, js_status) == (200, True, 200) and js_len > 100_000
+
+
+@pytest.mark.parametrize("display", [None, ":0"])
+def test_it_prints_the_address_and_opens_a_browser_only_with_a_display(cli, monkeypatch: pytest.MonkeyPatch,
+                                                                       display: str | None) -> None:  # type: ignore[no-untyped-def]  # fmt: skip
+    import webbrowser
+
+    from robodance.studio import server as srv
+
+    opened: list[str] = []
+    monkeypatch.setattr(webbrowser, "open", lambda url: opened.append(url))
+    monkeypatch.setattr(srv.StudioServer, "run", lambda self: self.socket.close())  # serve nothing
+    monkeypatch.setattr(srv.sys, "platform", "linux")
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    if display is None:
+        monkeypatch.delenv("DISPLAY", raising=False)
+    else:
+        monkeypatch.setenv("DISPLAY", display)
+    code, out, err = cli("studio", EXAMPLES / "piece.score.toml")
+    assert code == 0, err
+    url = next(line.split("open ", 1)[1] for line in out.splitlines() if "open http" in line)
+    assert url.startswith("http://127.0.0.1:") and "?token=" in url and len(url.split("token=")[1]) >= 40
+    assert opened == ([url] if display else [])
+    code, out, _ = cli("studio", EXAMPLES / "piece.score.toml", "--no-browser")
+    assert code == 0 and len(opened) == (1 if display else 0)
+
+
+def test_another_host_prints_a_warning(cli, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+    from robodance.studio import server as srv
+
+    monkeypatch.setattr(srv.StudioServer, "run", lambda self: self.socket.close())
+    code, out, err = cli("studio", EXAMPLES / "piece.score.toml", "--no-browser", "--host", "0.0.0.0")
+    assert code == 0 and "serving on 0.0.0.0, not only this computer" in err and "open http://0.0.0.0:" in out

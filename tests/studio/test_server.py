@@ -20,6 +20,7 @@ ROUTES = [
     ("GET", "/api/robot"),
     ("GET", "/api/render"),
     ("GET", "/api/song"),
+    ("GET", "/api/song/audio"),
     ("GET", "/api/render/0123456789abcdef/bodies.bin"),
     ("POST", "/api/open"),
     ("POST", "/api/edit"),
@@ -249,4 +250,6 @@ def test_the_song_waveform_and_beat_grid(client: Client) -> None:
     bt = np.asarray(t["beat_times"])
     assert np.all(np.diff(bt) > 0) and abs(60 / np.median(np.diff(bt)) - 84) < 3  # the drum loop's tempo
     assert t["sections"][0]["kind"] in ("lead-in", "rest")
+    status, audio = client.get("/api/song/audio")
+    assert status == 200 and audio == (client.server.studio.folder.root / "drums.ogg").read_bytes()
     client.post("/api/open", {"path": "piece.score.toml"})

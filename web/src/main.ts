@@ -60,6 +60,13 @@ const hooks = {
   timelineDrawnAt(): number {
     return timeline.lastDraw;
   },
+  /** Milliseconds from asking for an edit to the timeline drawn with its result (-1: refused). */
+  async timeEdit(op: string, args: Record<string, unknown>): Promise<number> {
+    const t0 = performance.now();
+    const before = timeline.lastDraw;
+    await edit(op, args);
+    return timeline.lastDraw > before && status.className !== "error" ? timeline.lastDraw - t0 : -1;
+  },
 };
 (window as unknown as { __studio: typeof hooks }).__studio = hooks;
 
@@ -218,6 +225,7 @@ function frameLoop(now: number): void {
   last = now;
   const wasPlaying = player.playing;
   const t = player.tick(dt);
+  followAudio(t);
   if (wasPlaying !== player.playing) $("play").textContent = player.playing ? "❚❚ Pause" : "▶ Play";
   if (rendered) {
     const f = frameAt(t, rendered.meta.fps, rendered.meta.frames);
@@ -356,13 +364,40 @@ function bind(): void {
   new ResizeObserver(resizeViews).observe(document.querySelector("main") as HTMLElement);
 }
 
+let audio: HTMLAudioElement | null = null;
+let audioRefused = false;
+
 async function loadSong(): Promise<void> {
+  audio?.pause();
+  audio = null;
   try {
     timeline.song = await api.song();
   } catch {
     timeline.song = null;
   }
+  if (timeline.song?.song) {
+    audio = new Audio(`/api/song/audio?token=${encodeURIComponent(token)}`);
+    audio.preload = "auto";
+  }
   resizeTimeline();
+}
+
+/** The song follows the playhead (the player's clock leads; the audio is resynced when it drifts). */
+function followAudio(t: number): void {
+  if (!audio) return;
+  if (!player.playing) {
+    if (!audio.paused) audio.pause();
+    audioRefused = false;
+    return;
+  }
+  audio.playbackRate = player.speed;
+  if (audio.paused) {
+    if (audioRefused || t >= audio.duration) return;
+    audio.currentTime = t;
+    audio.play().catch(() => (audioRefused = true)); // a browser that blocks sound still plays the dance
+  } else if (Math.abs(audio.currentTime - t) > 0.15) {
+    audio.currentTime = t;
+  }
 }
 
 async function openFile(path: string): Promise<void> {

@@ -50,6 +50,8 @@ export class TimelineView {
   /** Wall-clock time (performance.now) of the last redraw of the sections: what the edit bench reads. */
   lastDraw = 0;
   private dirty = true;
+  /** The zoomed stretch of the timeline [t0, t1] s, or null: the whole piece. */
+  span: [number, number] | null = null;
   private cache = document.createElement("canvas");
 
   constructor(
@@ -60,6 +62,38 @@ export class TimelineView {
     canvas.addEventListener("pointerdown", (e) => this.down(e));
     canvas.addEventListener("pointermove", (e) => this.movePointer(e));
     canvas.addEventListener("pointerup", (e) => this.up(e));
+    canvas.addEventListener("wheel", (e) => this.wheel(e), { passive: false });
+    canvas.addEventListener("dblclick", () => {
+      this.span = null;
+      this.invalidate();
+      this.draw();
+    });
+  }
+
+  /** Zoom (wheel) around the pointer, pan (shift + wheel); a double click shows the whole piece. */
+  private wheel(e: WheelEvent): void {
+    if (!this.timeline) return;
+    e.preventDefault();
+    const dur = Math.max(this.timeline.duration, 1e-3);
+    const v = this.view();
+    const [x] = this.pos(e as unknown as PointerEvent);
+    const at = xToTime(x, v);
+    let [a, b] = [v.t0, v.t1];
+    if (e.shiftKey || Math.abs(e.deltaX) > Math.abs(e.deltaY)) {
+      const shift = ((e.shiftKey ? e.deltaY : e.deltaX) / 500) * (b - a);
+      a += shift;
+      b += shift;
+    } else {
+      const f = Math.exp(e.deltaY / 500);
+      const width = Math.min(dur, Math.max(1, (b - a) * f));
+      a = at - ((at - a) / (b - a)) * width;
+      b = a + width;
+    }
+    if (a < 0) [a, b] = [0, b - a];
+    if (b > dur) [a, b] = [Math.max(0, a - (b - dur)), dur];
+    this.span = b - a >= dur - 1e-6 ? null : [a, b];
+    this.invalidate();
+    this.draw();
   }
 
   private get dpr(): number {
@@ -84,7 +118,8 @@ export class TimelineView {
   view(): View {
     const d = this.dpr;
     const dur = this.timeline?.duration ?? 1;
-    return { x0: 8 * d, width: this.canvas.width - 16 * d, t0: 0, t1: Math.max(dur, 1e-3) };
+    const [t0, t1] = this.span ?? [0, Math.max(dur, 1e-3)];
+    return { x0: 8 * d, width: this.canvas.width - 16 * d, t0, t1 };
   }
 
   /** Canvas-pixel rectangle [x, y, w, h] of the block of the section with this order (for tests). */
