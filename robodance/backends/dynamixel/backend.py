@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Any
 
 import numpy as np
 
@@ -60,29 +61,31 @@ class DynamixelBackend(ServoBackend):
     Args:
         robot: The robot config (IDs, models, calibration, limits, bus settings, stop policy).
         port: Serial device (``/dev/ttyUSB0``, or a pty from ``robodance vbus``).
-        baud: Bit rate (default: the config's ``[bus] baud``).
-        retries: Tries per bus operation before giving up with a BusError.
-        status_rate: Hz of the slow reads (velocity, current, voltage, temperature, watchdog).
         fast_sync_read: Use Fast Sync Read where the firmware has it (False: always Sync Read).
+        kw: ``baud``, ``retries``, ``status_rate``, as for
+            :class:`~robodance.backends.dynamixel.backend_base.ServoBackend` (the slow reads
+            include the Bus Watchdog).
     """
 
-    def __init__(
-        self,
-        robot: RobotConfig,
-        port: str,
-        *,
-        baud: int | None = None,
-        retries: int = 3,
-        status_rate: float = 5.0,
-        fast_sync_read: bool = True,
-    ) -> None:
-        if robot.bus.protocol != 2.0:
-            raise ConfigError(
-                f"{robot.path}: [bus] protocol {robot.bus.protocol}: only Protocol 2.0 is supported"
-            )
-        super().__init__(
-            robot, DxlBus(port, baud or robot.bus.baud, retries=retries), f"dynamixel {port}", status_rate
-        )
+    PROTOCOL = 2.0
+    BUS = DxlBus
+
+    def __init__(self, robot: RobotConfig, port: str, *, fast_sync_read: bool = True, **kw: Any) -> None:
+        super().__init__(robot, port, **kw)
+        #: False when some servo reports no position (hobby servos on the RD-PWM12 board): then
+        #: Present Position is the board's guess and the start pose is unknown (play does not ramp
+        #: from it; the board makes its own slow first move).
+        self.start_pose_known = all(m.position_feedback for m in self.models)
+        self.servos = ServoGroup(self.bus, self.ids, self.models, self.joint_names)
+        self._want_fast = fast_sync_read
+        self._last_q = np.zeros(len(self.ids))
+        self._alerted: set[int] = set()
+
+    def _wrong_protocol(self, robot: RobotConfig) -> str:
+        return f"{robot.path}: [bus] protocol {robot.bus.protocol}: only Protocol 2.0 is supported"
+
+    def _check_config(self) -> None:
+        robot = self.robot
         self._check_tick_limits(
             [m.resolution - 1 for m in self.models],
             "the servo's 0-{top} in Position mode",
@@ -95,15 +98,6 @@ class DynamixelBackend(ServoBackend):
                     f"{robot.path}: the servo models {', '.join(sorted({m.name for m in self.models}))} "
                     f"keep {reg.value} at different addresses; robodance drives one layout per bus"
                 )
-        #: False when some servo reports no position (hobby servos on the RD-PWM12 board): then
-        #: Present Position is the board's guess and the start pose is unknown (play does not ramp
-        #: from it; the board makes its own slow first move).
-        self.start_pose_known = all(m.position_feedback for m in self.models)
-        self.servos = ServoGroup(self.bus, self.ids, self.models, self.joint_names)
-        self._want_fast = fast_sync_read
-        n = len(self.ids)
-        self._last_q = np.zeros(n)
-        self._alerted: set[int] = set()
 
     # --- connect ----------------------------------------------------------------------------
 

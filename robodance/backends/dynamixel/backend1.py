@@ -70,25 +70,15 @@ class Dynamixel1Backend(ServoBackend):
         status_rate: Hz of the slow reads.
     """
 
+    PROTOCOL = 1.0
+    BUS = DxlBus1
     bus: DxlBus1
 
-    def __init__(
-        self,
-        robot: RobotConfig,
-        port: str,
-        *,
-        baud: int | None = None,
-        retries: int = 3,
-        status_rate: float = 5.0,
-    ) -> None:
-        if robot.bus.protocol != 1.0:
-            raise ConfigError(f"{robot.path}: the robot speaks Protocol {robot.bus.protocol:g}, not 1.0")
-        super().__init__(
-            robot,
-            DxlBus1(port, baud or robot.bus.baud, retries=retries),
-            f"dynamixel (protocol 1.0) {port}",
-            status_rate,
-        )
+    def _wrong_protocol(self, robot: RobotConfig) -> str:
+        return f"{robot.path}: the robot speaks Protocol {robot.bus.protocol:g}, not 1.0"
+
+    def _check_config(self) -> None:
+        robot = self.robot
         two = sorted({m.name for m in self.models if m.protocol != 1})
         if two:
             raise ConfigError(

@@ -7,6 +7,7 @@ control table (limits, profile or Moving Speed, watchdog, group reads) stays in 
 from __future__ import annotations
 
 import logging
+from typing import ClassVar
 
 from robodance._types import F64
 from robodance.backends.base import Connects
@@ -22,26 +23,45 @@ log = logging.getLogger(__name__)
 
 
 class ServoBackend(Connects):
-    """The servos of ``robot`` on ``bus``, for a protocol's backend to build on.
+    """The servos of ``robot`` on serial port ``port``, for a protocol's backend to build on: it
+    says which :attr:`PROTOCOL` it speaks through which :attr:`BUS`, and checks what its
+    protocol needs of the config in :meth:`_check_config`.
 
     Args:
         robot: The robot config (IDs, models, calibration, limits, bus settings, stop policy).
-        bus: The (unopened) bus of the protocol.
-        name: The backend's name in messages.
-        status_rate: Hz of the slow reads.
+        port: Serial device (``/dev/ttyUSB0``, or a pty from ``robodance vbus``).
+        baud: Bit rate (default: the config's ``[bus] baud``).
+        retries: Tries per bus operation before giving up with a BusError.
+        status_rate: Hz of the slow reads (velocity, current, voltage, temperature, ...).
     """
 
     realtime = True
+    PROTOCOL: ClassVar[float]
+    BUS: ClassVar[type[DxlBus]]
 
-    def __init__(self, robot: RobotConfig, bus: DxlBus, name: str, status_rate: float) -> None:
+    def __init__(
+        self,
+        robot: RobotConfig,
+        port: str,
+        *,
+        baud: int | None = None,
+        retries: int = 3,
+        status_rate: float = 5.0,
+    ) -> None:
+        if robot.bus.protocol != self.PROTOCOL:
+            raise ConfigError(self._wrong_protocol(robot))
         self.robot = robot
-        self.name = name
+        self.name = (
+            f"dynamixel {port}"
+            if self.PROTOCOL == 2.0
+            else f"dynamixel (protocol {self.PROTOCOL:.1f}) {port}"
+        )
         self.joint_names = robot.joint_names
         self.ids = [j.servo_id for j in robot.joints]
         self.models: list[ModelSpec] = [load_model(j.servo_model) for j in robot.joints]
         self.units = JointUnits.for_robot(robot)
         self.min_ticks, self.max_ticks = self.units.limits_ticks(robot.lower, robot.upper)
-        self.bus = bus
+        self.bus = self.BUS(port, baud or robot.bus.baud, retries=retries)
         self.slow_every = max(1, round(robot.control_rate / status_rate))
         self._armed = False
         self._stopped: StopPolicy | None = None
@@ -57,6 +77,13 @@ class ServoBackend(Connects):
         self.unreached: list[int] = []
         #: The first failure of the last :meth:`stop`, if it could not reach every servo.
         self.stop_error: str | None = None
+        self._check_config()
+
+    def _wrong_protocol(self, robot: RobotConfig) -> str:
+        return f"{robot.path}: [bus] protocol {robot.bus.protocol}: this backend speaks Protocol {self.PROTOCOL:.1f}"
+
+    def _check_config(self) -> None:
+        """Refuse what the protocol cannot drive (ConfigError); the servos are known by now."""
 
     def _check_tick_limits(self, top: list[float], outside: str, hint: str) -> None:
         """Refuse joint limits that map outside the servos' ticks 0..``top[k]``; ``outside`` says
