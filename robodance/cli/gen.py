@@ -130,7 +130,8 @@ def _generate(args: argparse.Namespace) -> int:
                 "--seconds and --music do not go together: a dance to a song is as long as the song"
             )
         options = SongDanceOptions(
-            bpm=args.bpm, thala=args.thala, prior=args.prior, seed=args.seed, temperature=args.temperature,
+            bpm=args.bpm, thala=args.thala, prior=args.prior, phase=args.phase, offset=args.offset, seed=args.seed,
+            temperature=args.temperature,
             sigma_scale=args.sigma_scale, model=args.model, prime=args.prime, laya=args.laya, keep=tuple(args.keep),
         )  # fmt: skip
         return generate_to_music(Path(args.music), Path(args.output), options)

@@ -63,6 +63,18 @@ def add_music_options(p: Any, *, bpm: bool = True) -> None:
         default="carnatic",
         help="tempo prior for the half/double choice (default carnatic: centred on 90 BPM)",
     )
+    p.add_argument(
+        "--phase",
+        choices=("on", "off"),
+        default="on",
+        help="off: move the beat grid half a beat, when the tracker took the off-beats (default on)",
+    )
+    p.add_argument(
+        "--offset",
+        type=float,
+        metavar="SECONDS",
+        help="a time in the song where a sam falls: the grid is moved so that a sam is there",
+    )
 
 
 def register(cmds: Commands) -> None:
@@ -131,13 +143,15 @@ def run_beats(args: argparse.Namespace) -> int:
     if args.clicks is not None:
         check_output_path(args.clicks, inputs=[args.file], suffixes=AUDIO_OUT)
     audio = load_audio(args.file)
-    grid = track_beats(audio, bpm=args.bpm, thala=thala, prior=args.prior)
-    # Levels with at least a tenth of the chosen one's score are worth a mention (all are in -o).
-    others = ", ".join(f"{c['bpm']:g} ({c['relation']})" for c in grid.candidates if c["score"] >= 0.1)
+    grid = track_beats(
+        audio, bpm=args.bpm, thala=thala, prior=args.prior, phase=args.phase, offset=args.offset
+    )
     how = "from --bpm, snapped to the onsets" if grid.source == "bpm" else "detected"
-    print(f"{args.file}: {audio.duration:.2f} s, {grid.tempo:.2f} BPM ({how})")
-    if others:
-        print(f"  also plausible: {others}; use --bpm to choose")
+    print(
+        f"{args.file}: {audio.duration:.2f} s, {grid.tempo:.2f} BPM ({how}), confidence {grid.confidence:.2f}"
+    )
+    for line in describe_grid(grid.to_dict()):
+        print(line)
     downs = grid.downbeats
     first = f"first sam at {downs[0]:.3f} s" if downs.size else "no full cycle"
     print(f"thala {thala.name} ({thala.beats} beats, {thala.structure}): {first}, {downs.size} cycles")
@@ -163,6 +177,29 @@ def run_beats(args: argparse.Namespace) -> int:
         save_audio(args.clicks, mix, audio.rate)
         print(f"wrote {args.clicks}")
     return 0
+
+
+def describe_grid(music: dict[str, Any]) -> list[str]:
+    """What ``music beats``, ``generate --music`` and ``play --music`` print about a beat grid
+    (``BeatGrid.to_dict()`` or a dance's ``metadata["music"]``): the choice made, the sections
+    of a tempo change, the alternatives with the flag that picks each, a warning when unsure."""
+    from robodance.music.beats import LOW_CONFIDENCE
+
+    lines = []
+    if music.get("choice"):
+        lines.append(f"  grid: {music['choice']}")
+    sections = music.get("sections") or []
+    if len(sections) > 1:
+        secs = "; ".join(f"{s['start']:.1f}-{s['end']:.1f} s {s['tempo']:.1f} BPM (confidence {s['confidence']:.2f})"
+                         for s in sections)  # fmt: skip
+        lines.append(f"  tempo changes: {secs}")
+    for a in music.get("alternatives") or []:
+        lines.append(f"  also plausible: {a['what']}: {a['flag']}")
+    if float(music.get("confidence", 1.0)) < LOW_CONFIDENCE:
+        lines.append(
+            "  low confidence: the grid may be wrong; listen with --clicks, or give --bpm / --phase / --offset"
+        )
+    return lines
 
 
 def run_tap(args: argparse.Namespace) -> int:
@@ -308,7 +345,9 @@ def generate_to_music(song: Path, output: Path, options: SongDanceOptions) -> in
     save_poses(output, dance, inputs=tuple(inputs))
     m = dance.metadata["music"]
     print(f"wrote {output}: {dance.duration:.2f} s at {dance.fps:g} fps to {song.name} "
-          f"({m['tempo']:.1f} BPM, {m['thala']} thala)")  # fmt: skip
+          f"({m['tempo']:.1f} BPM, {m['thala']} thala, confidence {m['confidence']:.2f})")  # fmt: skip
+    for line in describe_grid(m):
+        print(line)
     return 0
 
 

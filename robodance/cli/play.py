@@ -119,10 +119,17 @@ def load_dance(args: argparse.Namespace) -> tuple[Choreography, RobotConfig, obj
         if args.seconds <= 0:
             raise UsageError(f"--seconds must be > 0, got {args.seconds}")
         if args.music is not None:  # a fresh dance to the song
+            from robodance.cli.music import describe_grid
             from robodance.music.dance import SongDanceOptions, dance_to_song
 
-            options = SongDanceOptions(bpm=args.bpm, thala=args.thala, prior=args.prior, seed=args.seed)
+            options = SongDanceOptions(bpm=args.bpm, thala=args.thala, prior=args.prior, phase=args.phase,
+                                       offset=args.offset, seed=args.seed)  # fmt: skip
             poses = dance_to_song(args.music, options)
+            m = poses.metadata["music"]
+            print(f"{Path(args.music).name}: {m['tempo']:.1f} BPM, {m['thala']} thala, confidence "
+                  f"{m['confidence']:.2f}")  # fmt: skip
+            for line in describe_grid(m):
+                print(line)
         else:
             poses = Generator.load().generate(seconds=args.seconds, seed=args.seed)
     else:

@@ -44,6 +44,7 @@ The steps, each chosen for a reason measured on the synthetic tracks of
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 from dataclasses import dataclass, field
@@ -63,6 +64,7 @@ from robodance.music.thala import Thala, get_thala
 __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
+    "LOW_CONFIDENCE",
     "PRIORS",
     "BeatGrid",
     "TempoPrior",
@@ -75,7 +77,9 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 FORMAT: Final[str] = "robodance.beats"
-FORMAT_VERSION: Final[str] = "1.0"
+FORMAT_VERSION: Final[str] = "1.1"
+#: Below this confidence the grid may well be wrong: the CLI says so (docs/music.md).
+LOW_CONFIDENCE: Final[float] = 0.3
 
 #: Onset-envelope hop, samples (11.6 ms at 22.05 kHz: half librosa's default, for finer beats).
 HOP: Final[int] = 256
@@ -117,6 +121,13 @@ class BeatGrid:
         accents: (B,) float64 accent strength per beat, 0..1 (1 = strongest beat of the track).
         candidates: Other plausible tempi: dicts with ``bpm``, ``relation`` ("half", "double"),
             ``score`` relative to the chosen one.
+        confidence: 0-1, the smallest of the sections' (:mod:`robodance.music.tracker`).
+        sections: Stretches with their own tempo: dicts with ``start``, ``end`` (s), ``tempo``
+            (BPM), ``confidence``, ``clarity``, ``octave_margin``, ``phase_margin``.
+        alternatives: Other readings of the music a user can pick: dicts with ``kind`` ("half",
+            "double", "phase", "one_tempo"), ``what`` (words), ``flag`` (the option that picks
+            it, e.g. ``--bpm 40``) and ``p`` (its probability against the chosen reading).
+        choice: How the grid was chosen, in words (``detected``, ``--bpm 84``, ``--phase off``...).
     """
 
     tempo: float
@@ -128,6 +139,10 @@ class BeatGrid:
     source: Literal["detected", "bpm"] = "detected"
     accents: F64 = field(default_factory=lambda: np.zeros(0))
     candidates: tuple[dict[str, Any], ...] = ()
+    confidence: float = 1.0
+    sections: tuple[dict[str, Any], ...] = ()
+    alternatives: tuple[dict[str, Any], ...] = ()
+    choice: str = ""
 
     def __post_init__(self) -> None:
         b = np.asarray(self.beats, dtype=np.float64)
@@ -191,6 +206,10 @@ class BeatGrid:
             "downbeats": [round(float(b), 5) for b in self.downbeats],
             "accents": [round(float(a), 4) for a in self.accents],
             "candidates": list(self.candidates),
+            "confidence": round(self.confidence, 3),
+            "sections": list(self.sections),
+            "alternatives": list(self.alternatives),
+            "choice": self.choice,
         }
 
 
@@ -210,6 +229,10 @@ def beat_grid_from_dict(d: Any, *, where: str = "beats") -> BeatGrid:
             source="bpm" if d.get("source") == "bpm" else "detected",
             accents=np.asarray(d.get("accents", []), dtype=np.float64),
             candidates=tuple(d.get("candidates", ())),
+            confidence=float(d.get("confidence", 1.0)),
+            sections=tuple(d.get("sections", ())),
+            alternatives=tuple(d.get("alternatives", ())),
+            choice=str(d.get("choice", "")),
         )
     except (KeyError, TypeError, ValueError) as e:
         raise FormatError(f"{where}: invalid beat file: {e}") from e
@@ -226,22 +249,36 @@ def track_beats(
     bpm: float | None = None,
     thala: Thala | str = "adi",
     prior: str = "carnatic",
+    phase: str = "on",
+    offset: float | None = None,
 ) -> BeatGrid:
-    """Tempo, beats and cycle starts of ``audio`` (module doc for the method).
+    """Tempo, beats and cycle starts of ``audio`` (module doc and :mod:`robodance.music.tracker`).
 
     Args:
         audio: A decoded track (:func:`robodance.music.audio.load_audio`).
-        bpm: Known tempo (30-300): the grid keeps it and snaps to the onsets.
+        bpm: Known tempo (30-300): the grid keeps that octave (±12 % drift) and snaps to onsets.
         thala: The thala whose cycles to find (name or :class:`Thala`).
         prior: Tempo prior for the half/double choice: ``carnatic`` or ``western``.
+        phase: ``on`` (the tracker's phase) or ``off`` (the grid moved half a beat).
+        offset: A time (s) where a sam falls: the grid is moved so that a beat is there, and
+            that beat is a sam.
 
     Raises:
-        UsageError: bpm outside 30-300, unknown thala or prior, librosa missing.
-        FormatError: the track is shorter than one cycle of the thala, or has no steady beat.
+        UsageError: bpm outside 30-300, unknown thala, prior or phase, offset outside the song,
+            librosa missing.
+        FormatError: the track is shorter than one cycle of the thala, or has no beat.
     """
+    from robodance.music import tracker
+
     th = get_thala(thala) if isinstance(thala, str) else thala
     if prior not in PRIORS:
         raise UsageError(f"unknown tempo prior {prior!r}; valid: {', '.join(PRIORS)}")
+    if phase not in ("on", "off"):
+        raise UsageError(f"--phase must be 'on' or 'off', got {phase!r}")
+    if offset is not None and not (math.isfinite(offset) and 0 <= offset < audio.duration):
+        raise UsageError(
+            f"--offset must be a time inside the song (0-{audio.duration:.2f} s), got {offset:g}"
+        )
     if bpm is not None:
         bpm = check_bpm(bpm)
         _check_one_bar(audio, bpm, th)
@@ -259,26 +296,63 @@ def track_beats(
     onset = (LOW_BANDS * low + (128 - LOW_BANDS) * high) / 128.0  # = the mean over all 128 bands
     if not np.any(onset > 0):
         raise FormatError(f"{audio.name}: no onsets found (a steady tone?); there are no beats to dance to")
-
-    candidates: tuple[dict[str, Any], ...] = ()
-    if bpm is None:
-        tempo0, candidates = _choose_tempo(librosa, _norm(onset) + _norm(low), sr, PRIORS[prior])
-        tightness = 100.0  # librosa's default
-    else:
-        tempo0, tightness = bpm, 400.0  # trust the given tempo: beats may only shift to onsets
-    frames = dp_beats(onset, 60.0 * sr / HOP / tempo0, tightness=tightness)
+    fps = sr / HOP
+    env = _norm(onset) + _norm(low)
+    sal = tracker.local_salience(env, fps, th.beats)
+    path = tracker.tempo_path(sal, PRIORS[prior], bpm=bpm)
+    frame_t = np.arange(onset.shape[0]) / fps
+    period = np.interp(frame_t, path.times, 60.0 * fps / path.bpm)
+    template = np.asarray(th.accent_template(), dtype=np.float64)
+    frames, positions = tracker.cycle_dp(onset, low, period, template)  # positions: see fold_phase
+    frames, positions = _drop_unmetred(frames, positions, path, fps)
+    frames = _drop_vague_ends(frames, path, fps, audio.duration)
     if frames.size < 2:
         raise FormatError(
             f"{audio.name}: no steady beat found; give the tempo with --bpm (or tap it: robodance music tap)"
         )
-    times = frames * HOP / sr
-    times = _refine_to_onsets(y, sr, times, period=60.0 / tempo0)
-    tempo = _fit_tempo(times)
+    times = frames / fps
+    times, _found = tracker.refine_to_starts(y, sr, times, np.interp(times, path.times, 60.0 / path.bpm))
+    bass, broad, both = tracker.accent_envelopes(y, sr, HOP, onset.shape[0])
+    # The fold's bins are centred where a stroke's rise shows in the envelopes: a frame (11.6 ms)
+    # after its start.
+    c0, s0, _scores = tracker.fold_phase(times + 1.0 / fps, broad + bass, both, fps, template, all_weight=0.3)
+    if s0:  # the grid sat off the beat: move it by the fraction of a beat the fold says
+        x = np.arange(s0 / tracker.FOLD_BINS, times.size - 1 + 1e-9, 1.0)
+        times = np.interp(x, np.arange(times.size), times)
+        # c0 counts from the old first beat; the new first beat is s0/FOLD_BINS of a beat after it
+        times, _found = tracker.refine_to_starts(y, sr, times, np.interp(times, path.times, 60.0 / path.bpm))
+    positions = (np.arange(times.size) - c0) % th.beats
+    sections = _sections(path, times, audio.duration)
+    graded = tracker.assess(onset, fps, np.rint(times * fps).astype(np.int64), path, sections)
+    sec_dicts, alternatives = _describe(graded, times, bpm)
+    choice = "detected" if bpm is None else f"--bpm {bpm:g}"
+    start = int(np.flatnonzero(positions == 0)[0]) % th.beats if np.any(positions == 0) else 0
+    if phase == "off":
+        mids = 0.5 * (times[:-1] + times[1:])
+        times = np.concatenate([mids, [times[-1] + 0.5 * (times[-1] - times[-2])]])
+        times = times[times < audio.duration]
+        choice += ", --phase off"
+    if offset is not None:
+        k = int(np.argmin(np.abs(times - offset)))
+        times = times + (offset - times[k])
+        times = times[(times >= 0) & (times < audio.duration)]
+        k = int(np.argmin(np.abs(times - offset)))
+        start = k % th.beats
+        choice += f", --offset {offset:g}"
+    tempo = _fit_tempo(times) if len(sec_dicts) <= 1 else 60.0 / float(np.median(np.diff(times)))
     if not BPM_MIN <= tempo <= BPM_MAX:
         raise FormatError(f"{audio.name}: the beats found give {tempo:.1f} BPM, outside 30-300; give --bpm")
     _check_one_bar(audio, tempo, th)
     accents = _beat_accents(y, sr, low, times)
-    start = find_cycle_start(accents, th)
+    # Every other metrical level with some evidence (the old "candidates" of the beat file);
+    # only those with a third of the chosen level's probability are offered as alternatives.
+    candidates = tuple(
+        {"bpm": round(sd["tempo"] * (0.5 if o["kind"] == "half" else 2.0), 2), "relation": o["kind"],
+         "score": round(o["p"], 3)}
+        for g, sd in zip(graded, sec_dicts, strict=True)
+        for o in g["octaves"]
+        if o["p"] > 0.05 and math.isfinite(sd["tempo"]) and len(graded) == 1
+    )  # fmt: skip
     grid = BeatGrid(
         tempo=tempo,
         beats=times,
@@ -289,10 +363,106 @@ def track_beats(
         source="detected" if bpm is None else "bpm",
         accents=accents,
         candidates=candidates,
+        confidence=min((sd["confidence"] for sd in sec_dicts), default=0.0),
+        sections=tuple(sec_dicts),
+        alternatives=tuple(alternatives),
+        choice=choice,
     )
-    log.debug("%s: %.2f BPM (%s), %d beats, first sam at %.3f s", audio.name, tempo, grid.source,
-             times.size, grid.downbeats[0] if grid.downbeats.size else float("nan"))  # fmt: skip
+    log.debug("%s: %.2f BPM (%s), %d beats, first sam at %.3f s, confidence %.2f", audio.name, tempo,
+              grid.source, times.size, grid.downbeats[0] if grid.downbeats.size else float("nan"),
+              grid.confidence)  # fmt: skip
     return grid
+
+
+def _drop_unmetred(frames: npt.NDArray[np.int64], positions: npt.NDArray[np.int64], path: Any, fps: float
+                   ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:  # fmt: skip
+    """Beats in an unmetred stretch at either end (an alapana, silence, noise) are dropped when
+    the song has a clear beat somewhere (clarity, :mod:`robodance.music.tracker`)."""
+    from robodance.music import tracker
+
+    clear = path.clarity >= tracker.CLEAR
+    if not clear.any() or clear.all() or frames.size == 0:
+        return frames, positions
+    t = frames / fps
+    first = float(path.times[int(np.argmax(clear))]) - tracker.WINDOW / 2
+    last = float(path.times[len(clear) - 1 - int(np.argmax(clear[::-1]))]) + tracker.WINDOW / 2
+    keep = (t >= first) & (t <= last)
+    return frames[keep], positions[keep]
+
+
+def _drop_vague_ends(frames: npt.NDArray[np.int64], path: Any, fps: float, duration: float
+                     ) -> npt.NDArray[np.int64]:  # fmt: skip
+    """A first or last section (:func:`_sections`) whose beat is under 0.6 times as clear as the
+    clearest section's is an unmetred stretch (an alapana before the percussion comes in, a free
+    ending): its beats are dropped. Its grid would also mislead the cycle fold."""
+    if frames.size < 4:
+        return frames
+    t = frames / fps
+    secs = _sections(path, t, duration)
+    if len(secs) < 2:
+        return frames
+    clar = [float(np.median(path.clarity[(path.times >= a) & (path.times <= b)]))
+            if np.any((path.times >= a) & (path.times <= b)) else 0.0 for a, b in secs]  # fmt: skip
+    best = max(clar)
+    lo, hi = secs[0][0], secs[-1][1]
+    if clar[0] < 0.6 * best:
+        lo = secs[0][1]
+    if clar[-1] < 0.6 * best and len(secs) > 2 - (lo > secs[0][0]):
+        hi = secs[-1][0]
+    return frames[(t >= lo - 1e-9) & (t <= hi + 1e-9)]
+
+
+def _sections(path: Any, times: F64, duration: float) -> list[tuple[float, float]]:
+    """Stretches of one tempo: the tempo path split where it moves more than 6 % within 2 s
+    (a ramp is one section; a step is a boundary)."""
+    from robodance.music import tracker
+
+    bpm = path.bpm
+    w = max(1, round(2.0 / tracker.STEP))
+    cuts = []
+    i = 0
+    while i + w < bpm.shape[0]:
+        if abs(math.log(bpm[i + w] / bpm[i])) > math.log(1.06):
+            # the cut is where the biggest single step of this stretch is
+            j = i + int(np.argmax(np.abs(np.diff(np.log(bpm[i : i + w + 1])))))
+            cuts.append(float(0.5 * (path.times[j] + path.times[j + 1])))
+            i = j + w
+        else:
+            i += 1
+    lo = float(times[0]) if times.size else 0.0
+    hi = float(times[-1]) if times.size else duration
+    edges = [lo] + [c for c in cuts if lo + 3.0 < c < hi - 3.0] + [hi]
+    return [(edges[k], edges[k + 1]) for k in range(len(edges) - 1)]
+
+
+def _describe(graded: list[dict[str, Any]], times: F64, bpm: float | None
+              ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:  # fmt: skip
+    """Sections as JSON-ready dicts with their tempo; the alternatives a user can pick."""
+    secs: list[dict[str, Any]] = []
+    alts: list[dict[str, Any]] = []
+    for g in graded:
+        inside = times[(times >= g["start"] - 1e-6) & (times <= g["end"] + 1e-6)]
+        tempo = 60.0 / float(np.median(np.diff(inside))) if inside.size > 2 else float("nan")
+        secs.append({"start": round(g["start"], 3), "end": round(g["end"], 3), "tempo": round(tempo, 2),
+                     "confidence": round(g["confidence"], 3), "clarity": round(g["clarity"], 3),
+                     "octave_margin": round(g["octave_margin"], 3), "phase_margin": round(g["phase_margin"], 3)})  # fmt: skip
+        where = f" from {g['start']:.1f} s" if len(graded) > 1 else ""
+        if bpm is None:
+            for o in g["octaves"]:
+                t = tempo * (0.5 if o["kind"] == "half" else 2.0)
+                if o["p"] >= 1 / 3 and math.isfinite(tempo) and BPM_MIN <= t <= BPM_MAX:
+                    alts.append({"kind": o["kind"], "what": f"{t:.1f} BPM ({o['kind']}){where}",
+                                 "flag": f"--bpm {t:.0f}", "p": round(o["p"], 3), "bpm": round(t, 2)})  # fmt: skip
+        if g["off_beat_ratio"] >= 0.6:
+            alts.append({"kind": "phase", "what": f"the off-beats{where} (half a beat later)", "flag": "--phase off",
+                         "p": round(float(min(1.0, g["off_beat_ratio"])), 3)})  # fmt: skip
+    if len(secs) > 1 and times.size > 2:
+        one = 60.0 / float(np.median(np.diff(times)))
+        changes = ", ".join(f"{a['tempo']:.0f} -> {b['tempo']:.0f} BPM at {b['start']:.1f} s"
+                            for a, b in itertools.pairwise(secs))  # fmt: skip
+        alts.append({"kind": "one_tempo", "what": f"one tempo throughout instead of {changes}",
+                     "flag": f"--bpm {one:.0f}", "p": round(min(s["confidence"] for s in secs), 3)})  # fmt: skip
+    return secs, alts
 
 
 def dp_beats(onset: F64, period: float, *, tightness: float = 100.0) -> npt.NDArray[np.int64]:
@@ -374,147 +544,6 @@ def _norm(x: F64) -> F64:
     """Scale an envelope so that its 99th percentile is 1 (robust to a single loud hit)."""
     scale = float(np.percentile(x, 99)) or float(x.max()) or 1.0
     return np.asarray(x / scale)
-
-
-def _salience(librosa: Any, env: F64, sr: int) -> tuple[F64, F64]:
-    """Tempo salience on a log-tempo grid over 30-300 BPM: ``(bpm, salience)``, max 1.
-
-    The autocorrelation tempogram peaks at the beat period and all its multiples (sub-harmonics:
-    T/2, T/3...); the Fourier tempogram at the beat frequency and its harmonics (2T, 3T...). Their
-    product peaks where both agree, at the pulse itself (Peeters, "Template-based estimation of
-    time-varying tempo", 2007, uses the same complementarity).
-    """
-    # Lags up to 4.5 s (13 BPM) at this hop: librosa's default window length, or the whole track.
-    win = int(min(384, max(32, env.shape[0])))
-    acf = np.mean(
-        librosa.feature.tempogram(onset_envelope=env, sr=sr, hop_length=HOP, win_length=win), axis=1
-    )
-    acf_bpm = np.asarray(librosa.tempo_frequencies(win, hop_length=HOP, sr=sr), dtype=np.float64)
-    dft = np.mean(
-        np.abs(librosa.feature.fourier_tempogram(onset_envelope=env, sr=sr, hop_length=HOP, win_length=win)),
-        axis=1,
-    )
-    dft_bpm = np.asarray(librosa.fourier_tempo_frequencies(sr=sr, hop_length=HOP, win_length=win))
-    grid = np.exp(np.linspace(math.log(BPM_MIN), math.log(BPM_MAX), 600))
-    ok = np.isfinite(acf_bpm) & (acf_bpm > 0)
-    order = np.argsort(acf_bpm[ok])
-    a = np.interp(np.log(grid), np.log(acf_bpm[ok][order]), np.maximum(acf[ok][order], 0.0))
-    f = np.interp(np.log(grid), np.log(dft_bpm[1:]), dft[1:])
-    sal = (a / (a.max() or 1.0)) * (f / (f.max() or 1.0))
-    return grid, np.asarray(sal / (sal.max() or 1.0))
-
-
-def _choose_tempo(
-    librosa: Any, env: F64, sr: int, prior: TempoPrior
-) -> tuple[float, tuple[dict[str, Any], ...]]:
-    """The pulse with the best hybrid salience, then its metrical level: T, T/2 or 2T.
-
-    The level is chosen by evidence x prior. The evidence for 2T is its salience. The *alternation*
-    ``a = 1 - weak/strong`` of the pulse measures how much weaker every other pulse of T is: when it
-    is large the weak pulses are subdivisions (a hi-hat between strokes, a nadai of the mridangam)
-    and the beat is T/2. So T gets ``1 - a`` and T/2 the larger of its salience and ``a``.
-    """
-    bpms, sal = _salience(librosa, env, sr)
-    if sal.max() <= 0:
-        raise FormatError("no periodicity in the onsets; give the tempo with --bpm")
-
-    def peak_near(t: float) -> tuple[float, float]:
-        """The salience peak within ±4 % of ``t``."""
-        near = np.abs(np.log2(bpms / t)) < math.log2(1.04)
-        if not near.any():
-            return t, 0.0
-        i = int(np.flatnonzero(near)[np.argmax(sal[near])])
-        return float(bpms[i]), float(sal[i])
-
-    pulse = float(bpms[int(np.argmax(sal))])
-    levels = {"pulse": (pulse, 1.0)}
-    if pulse / 2 >= BPM_MIN:
-        t_half, s_half = peak_near(pulse / 2)
-        alt = _alternation(env, sr, pulse)
-        levels["pulse"] = (pulse, 1.0 - alt)
-        levels["half"] = (t_half, max(s_half, alt))
-    if pulse * 2 <= BPM_MAX:
-        levels["double"] = peak_near(pulse * 2)
-    scored = {rel: s * float(prior(t)) for rel, (t, s) in levels.items()}
-    pick = max(scored, key=lambda r: scored[r])
-    tempo = levels[pick][0]
-    ref = scored[pick] or 1.0
-    candidates = tuple(
-        {"bpm": round(t, 2), "relation": _relation(t, tempo), "score": round(scored[rel] / ref, 3)}
-        for rel, (t, s) in levels.items()
-        if rel != pick and s > 0.05
-    )
-    return tempo, candidates
-
-
-def _alternation(env: F64, sr: int, bpm: float) -> float:
-    """``1 - weak/strong``: how much weaker every other beat of a ``bpm`` grid is (0 = equal)."""
-    frames = dp_beats(env, 60.0 * sr / HOP / bpm, tightness=400.0)
-    if frames.size < 4:
-        return 0.0
-    peaks = np.array([env[max(0, f - 2) : f + 3].max(initial=0.0) for f in frames])
-    even, odd = float(np.median(peaks[0::2])), float(np.median(peaks[1::2]))
-    strong = max(even, odd)
-    return 0.0 if strong <= 0 else 1.0 - min(even, odd) / strong
-
-
-_RELATIONS: Final[dict[int, str]] = {-2: "quarter", -1: "half", 1: "double", 2: "quadruple"}
-
-
-def _relation(t: float, ref: float) -> str:
-    """``half``, ``double``... : the metrical level of tempo ``t`` against ``ref``."""
-    octave = round(math.log2(t / ref))
-    return _RELATIONS.get(octave, f"x{2.0**octave:g}")
-
-
-def _refine_to_onsets(y: npt.NDArray[np.float32], sr: int, times: F64, *, period: float) -> F64:
-    """Move each beat to the steepest rise of a 4 ms RMS envelope near it (module doc, step 4).
-
-    Beats at either end with no onset near them (rise under 10 % of the median beat's) are the
-    tracker's extrapolation past the music and are dropped; such beats inside the track (a rest)
-    keep the tracker's time.
-    """
-    from scipy.ndimage import uniform_filter1d
-
-    hop = max(1, sr // 1000)  # 1 ms
-    energy = uniform_filter1d(np.asarray(y, np.float64) ** 2, size=max(1, 4 * hop), mode="constant")
-    env = np.sqrt(np.maximum(energy[::hop], 0.0))  # the running sum can dip a hair below 0
-    rise = np.maximum(np.diff(env), 0.0)  # rise[k]: between env[k] and env[k+1]
-    rise_t = (np.arange(rise.shape[0]) + 0.5) * hop / sr
-    half = min(0.070, 0.2 * period)
-    out = times.copy()
-    strength = np.zeros(times.shape[0])
-    for i, t in enumerate(times):
-        lo = int(np.searchsorted(rise_t, t - half))
-        hi = int(np.searchsorted(rise_t, t + half))
-        if hi - lo < 3:
-            continue
-        w = rise[lo:hi] * np.exp(-0.5 * ((rise_t[lo:hi] - t) / half) ** 2)
-        k = int(np.argmax(w))
-        if w[k] <= 0:
-            continue
-        out[i], strength[i] = rise_t[lo + k], rise[lo + k]
-    supported = (
-        strength > 0.1 * float(np.median(strength[strength > 0])) if np.any(strength > 0) else strength > 0
-    )
-    if supported.any():
-        first, last = int(np.argmax(supported)), int(len(supported) - np.argmax(supported[::-1]) - 1)
-        out = out[first : last + 1]
-    # Keep the order even if two beats snapped to the same onset (a bounce of the tracker).
-    keep = np.concatenate([[True], np.diff(out) > 0.25 * period])
-    out = out[keep]
-    # An end beat more than 25 % off the median interval is the tracker reaching past the music
-    # (a hi-hat's tail, a fade-out); it would bend the tempo fit.
-    while out.shape[0] > 3:
-        iv = np.diff(out)
-        med = float(np.median(iv))
-        if abs(iv[-1] - med) > 0.25 * med:
-            out = out[:-1]
-        elif abs(iv[0] - med) > 0.25 * med:
-            out = out[1:]
-        else:
-            break
-    return np.asarray(out)
 
 
 def _fit_tempo(times: F64) -> float:

@@ -131,6 +131,10 @@ def dance_to_music(
         "beats_per_cycle": grid.beats_per_cycle,
         "beats": [round(float(b), 5) for b in grid.beats],
         "downbeats": [round(float(b), 5) for b in grid.downbeats],
+        "confidence": round(grid.confidence, 3),
+        "choice": grid.choice,
+        "sections": list(grid.sections),
+        "alternatives": list(grid.alternatives),
         "conditioned": conditioned,
         "alignment": report.to_dict() if report is not None else None,
     }
@@ -206,6 +210,8 @@ class SongDanceOptions:
         bpm: The song's tempo if the detected one is wrong (30-300), else None.
         thala: The rhythmic cycle (see :mod:`robodance.music.thala`).
         prior: Tempo prior of the beat tracker (``carnatic`` or ``western``).
+        phase: ``on`` (the tracker's beat phase) or ``off`` (half a beat later).
+        offset: A time (s) in the song where a sam falls, or None.
         seed: Random seed of the generator.
         temperature: Mixture temperature, > 0.
         sigma_scale: Factor on every mixture sigma, >= 0.
@@ -218,6 +224,8 @@ class SongDanceOptions:
     bpm: float | None = None
     thala: str = "adi"
     prior: str = "carnatic"
+    phase: str = "on"
+    offset: float | None = None
     seed: int = 0
     temperature: float = 1.0
     sigma_scale: float = 1.0
@@ -227,9 +235,10 @@ class SongDanceOptions:
     keep: tuple[str, ...] = ()
 
 
-def song_grid(path: Path, *, bpm: float | None = None, thala: str = "adi",
-              prior: str = "carnatic") -> tuple[Any, BeatGrid]:  # fmt: skip
-    """Decode the song at ``path`` and find its beats: (Audio, BeatGrid)."""
+def song_grid(path: Path, *, bpm: float | None = None, thala: str = "adi", prior: str = "carnatic",
+              phase: str = "on", offset: float | None = None) -> tuple[Any, BeatGrid]:  # fmt: skip
+    """Decode the song at ``path`` and find its beats: (Audio, BeatGrid) (``bpm``, ``phase``,
+    ``offset``: :func:`~robodance.music.beats.track_beats`)."""
     from robodance.music.audio import load_audio
     from robodance.music.beats import track_beats
     from robodance.music.tap import check_bpm
@@ -239,7 +248,7 @@ def song_grid(path: Path, *, bpm: float | None = None, thala: str = "adi",
     if bpm is not None:
         check_bpm(bpm)
     audio = load_audio(path)
-    grid = track_beats(audio, bpm=bpm, thala=cycle, prior=prior)
+    grid = track_beats(audio, bpm=bpm, thala=cycle, prior=prior, phase=phase, offset=offset)
     log.info("%s: %.1f BPM, %d beats, %s thala, first sam at %.2f s", path.name, grid.tempo, grid.beats.size,
              grid.thala, grid.downbeats[0] if grid.downbeats.size else float("nan"))  # fmt: skip
     return audio, grid
@@ -266,7 +275,8 @@ def dance_to_song(path: Path, options: SongDanceOptions, *, generator: Any = Non
                 f"--keep {k.path}:{k.start:g}-{k.end:g}: the take is only {kept.duration:.2f} s long"
             )
         kept_takes.append(kept)
-    audio, grid = song_grid(path, bpm=options.bpm, thala=options.thala, prior=options.prior)
+    audio, grid = song_grid(path, bpm=options.bpm, thala=options.thala, prior=options.prior, phase=options.phase,
+                            offset=options.offset)  # fmt: skip
     if generator is None:
         from robodance.generate.runtime import Generator
 

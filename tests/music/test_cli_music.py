@@ -222,3 +222,24 @@ def test_generate_without_seconds_or_music(cli) -> None:  # type: ignore[no-unty
     code, _, err = cli("generate", "-o", "dance.npz")
     assert code == 2
     assert_one_line_error(err, "--seconds is required (or --music SONG")
+
+
+@pytest.mark.xdist_group("music")
+def test_beats_says_when_it_is_unsure(cli, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """White noise: a confidence under the line and the warning; clicks: confident, no warning;
+    --phase and --offset are printed as the choice made."""
+    rng = np.random.default_rng(0)
+    save_audio("noise.wav", (0.3 * rng.standard_normal(RATE * 12)).astype(np.float32), RATE)
+    code, out, err = cli("music", "beats", "noise.wav")
+    assert code == 0, err
+    conf = float(out.splitlines()[0].split("confidence ")[1])
+    assert conf < 0.3
+    assert "low confidence: the grid may be wrong" in out
+    synth = click_track(100, 12.0, offset=0.3)
+    save_audio("song.wav", synth.samples, RATE)
+    code, out, err = cli("music", "beats", "song.wav", "--bpm", "100", "--phase", "off", "--offset", "2.1")
+    assert code == 0, err
+    assert "low confidence" not in out
+    assert "  grid: --bpm 100, --phase off, --offset 2.1" in out.splitlines()
+    thala = next(ln for ln in out.splitlines() if ln.startswith("thala adi"))
+    assert float(thala.split(" at ")[1].split()[0]) == pytest.approx(2.1, abs=0.005)  # one cycle is 4.8 s
