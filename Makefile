@@ -5,6 +5,7 @@
 #   make test    ruff, mypy, pytest, firmware host tests, fuzz smoke, simavr end to end
 #   make bench   every benchmark in bench/, then docs/BENCHMARKS.md
 #   make model   retrain the shipped default model on the procedural corpus
+#   make lifter  retrain the shipped 2-D -> 3-D lifter on the procedural corpus (about 10 min, 1 thread)
 #   make fuzz    the long firmware fuzz run
 #   make lock    bring requirements.lock in line with pyproject.toml (new packages; other pins kept)
 #   make upgrade re-resolve every pin of requirements.lock to the newest the bounds allow, on purpose
@@ -17,7 +18,7 @@ LOCK   := requirements.lock
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: setup system-deps venv web web-test lock upgrade _lock-fixup test lint type pytest firmware firmware-test demo bench model fuzz clean
+.PHONY: setup system-deps venv web web-test lock upgrade _lock-fixup test lint type pytest firmware firmware-test demo bench model lifter fuzz clean
 
 setup: system-deps venv web
 
@@ -97,6 +98,9 @@ bench: venv
 
 model: venv
 	$(PY) -m robodance.generate.build_model
+
+lifter: venv
+	OMP_NUM_THREADS=1 nice -n 10 $(PY) -m robodance.retarget.lifter_train
 
 fuzz:
 	$(MAKE) -C firmware fuzz

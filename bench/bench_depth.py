@@ -93,12 +93,16 @@ def evaluate(seqs: list[Any], robot: str, **options: Any) -> dict[str, Any]:
     }
 
 
-def input_errors(seqs: list[Any], short_in_image: float) -> dict[str, Any]:
+def input_errors(seqs: list[Any], short_in_image: float = 0.15, depth: str = "3d") -> dict[str, Any]:
     """What the retargeter *asks* the robot for (no IK): the 3-D angle between its bone directions
     and the dancer's 3-D bones, and the image angle between them and the dancer's 2-D bones, with
     bones whose image is shorter than ``short_in_image`` of their length taken wholly from 3-D
-    (1.01: every bone wholly from 3-D)."""
+    (1.01: every bone wholly from 3-D). ``depth`` is the retarget option; for anything but
+    ``3d`` the lift sees the 2-D only (the 3-D points are the truth it is judged against). Also
+    the depth-sign share right where the dancer's bone is > 20° out of the image plane, and the
+    lifting time."""
     import robodance.retarget.lifting as lf
+    from robodance.pose.sequence import PoseSequence
     from robodance.pose.skeleton import index_of
     from robodance.retarget.pipeline import DEFAULT_OPTIONS as opt
 
@@ -106,12 +110,19 @@ def input_errors(seqs: list[Any], short_in_image: float) -> dict[str, Any]:
     lf._SHORT_IN_IMAGE = short_in_image  # type: ignore[misc]
     e3: list[np.ndarray] = []
     e2: list[np.ndarray] = []
+    right = judged = frames = 0
+    seconds = 0.0
     try:
         for s in seqs:
             truth = lf.robot_frame_3d(s)
-            got = lf.lift(s, confidence=opt["confidence"], max_gap=round(opt["max_gap"] * s.fps),
+            seen_by = s if depth == "3d" else PoseSequence(
+                keypoints=s.keypoints, fps=s.fps, frame=s.frame, image_size=s.image_size)  # fmt: skip
+            t0 = time.perf_counter()
+            got = lf.lift(seen_by, confidence=opt["confidence"], max_gap=round(opt["max_gap"] * s.fps),
                           min_cutoff=opt["min_cutoff"], beta=opt["beta"], d_cutoff=opt["d_cutoff"],
-                          zero_phase=opt["zero_phase"], mirror=False, depth="3d")  # fmt: skip
+                          zero_phase=opt["zero_phase"], mirror=False, depth=depth)  # fmt: skip
+            seconds += time.perf_counter() - t0
+            frames += s.num_frames
             plane = lf.body_plane(s)
             for k, b in enumerate(lf.BONES[:4]):
                 p, c = index_of(b.parent), index_of(b.child)
@@ -123,11 +134,16 @@ def input_errors(seqs: list[Any], short_in_image: float) -> dict[str, Any]:
                 img = plane[seen, c] - plane[seen, p]
                 cross = img[:, 0] * u[:, 2] - img[:, 1] * u[:, 1]
                 e2.append(np.degrees(np.abs(np.arctan2(cross, np.sum(img * u[:, 1:], axis=-1)))))
+                out = np.abs(v[:, 0]) > np.sin(np.radians(20.0))
+                judged += int(out.sum())
+                right += int((np.sign(u[out, 0]) == np.sign(v[out, 0])).sum())
     finally:
         lf._SHORT_IN_IMAGE = saved  # type: ignore[misc]
     a3, a2 = np.concatenate(e3), np.concatenate(e2)
     return {"3d": [float(np.median(a3)), float(np.percentile(a3, 90))],
-            "2d": [float(np.median(a2)), float(np.percentile(a2, 90))]}  # fmt: skip
+            "2d": [float(np.median(a2)), float(np.percentile(a2, 90))],
+            "over_30": float((a3 > 30).mean()), "sign": [right, judged],
+            "lift_fps": frames / max(seconds, 1e-9)}  # fmt: skip
 
 
 def _row(label: str, robot: str, r: dict[str, Any]) -> str:
@@ -149,9 +165,13 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--robots", default=",".join(ROBOTS), help="comma-separated robots (default both)")
     ap.add_argument("--input-only", action="store_true",
                     help="only what the retargeter asks for on the Kinect takes (no IK; section depth-input)")  # fmt: skip
+    ap.add_argument("--lifter", action="store_true",
+                    help="the learned lifter against the prior from 2-D only, no IK, and its speed (section depth-lifter)")  # fmt: skip
     args = ap.parse_args(argv)
     if args.input_only:
         return _input_only()
+    if args.lifter:
+        return _lifter(args.quick)
 
     from robodance import progress
     from robodance.pose.corpus import synthesize
@@ -232,6 +252,95 @@ def _input_only() -> int:
                     for k, v in res.items())
     )  # fmt: skip
     path = write_section("depth-input", "Depth: what the retargeter asks for", md, res)
+    print(path.read_text())
+    return 0
+
+
+def _lifter_row(label: str, r: dict[str, Any]) -> str:
+    right, judged = r["sign"]
+    return (f"| {label} | {r['3d'][0]:.2f}° | {r['3d'][1]:.1f}° | {100 * r['over_30']:.1f}% | "
+            f"{100 * right / max(judged, 1):.1f}% of {judged:,} | {r['2d'][0]:.2f}° / {r['2d'][1]:.1f}° |")  # fmt: skip
+
+
+def _lifter(quick: bool) -> int:
+    """Section depth-lifter: prior vs lifter from 2-D only, on the Kinect takes and held-out corpus
+    seeds (the shipped lifter is trained on seed 0 only), and the lifter's speed on one core."""
+    from robodance import progress
+    from robodance.pose.corpus import synthesize
+    from robodance.pose.loaders import load_sequences
+    from robodance.retarget.lifter import DEFAULT_LIFTER, Lifter
+    from robodance.retarget.lifting import prepare_keypoints
+    from robodance.retarget.pipeline import DEFAULT_OPTIONS as opt
+
+    progress.set_enabled(False)
+    head = ("| depth from | 3-D median | 3-D p90 | 3-D > 30° | depth sign right (bone > 20° out of plane) "
+            "| 2-D median / p90 |\n|---|---|---|---|---|---|")  # fmt: skip
+    data: dict[str, Any] = {"goal_3d_median_deg": 10.0, "goal_sign_share": 0.9}
+    md: list[str] = []
+    kinect_dir = SHARED_DATA / "bvh"
+    sets: dict[str, list[Any]] = {}
+    if kinect_dir.is_dir():
+        files = sorted(kinect_dir.glob("*.bvh"))[: 3 if quick else None]
+        sets["kinect"] = [s for f in files for s in load_sequences(f)]
+    else:
+        print(f"bench_depth: {kinect_dir} not found; skipping the Kinect evaluation", file=sys.stderr)
+    minutes = 0.5 if quick else 2.0
+    sets["corpus"] = [s for seed in (101, 102, 103) for s in synthesize(minutes, seed)]
+    sets["corpus_wide"] = synthesize(minutes * 3, 104, max_yaw=75.0)
+    titles = {
+        "kinect": "Kinect takes, 2-D only (the importer's camera; 3-D used only to judge)",
+        "corpus": f"Held-out corpus, seeds 101-103 ({3 * minutes:g} min; cameras within 30° of the front)",
+        "corpus_wide": f"Held-out corpus, seed 104 ({3 * minutes:g} min; cameras within 75° of the front)",
+    }
+    for key, seqs in sets.items():
+        res = {
+            d: input_errors(seqs, depth=d)
+            for d in (("prior", "lifter", "3d") if key == "kinect" else ("prior", "lifter"))
+        }
+        data[key] = res
+        n = sum(s.num_frames for s in seqs)
+        rows = [_lifter_row({"prior": "the prior (in front)", "lifter": "the lifter",
+                             "3d": "3-D points (not 2-D only; for reference)"}[d], r) for d, r in res.items()]  # fmt: skip
+        text = f"### {titles[key]}: {len(seqs)} takes, {n:,} frames\n\n" + head + "\n" + "\n".join(rows)
+        if key == "kinect":
+            r = res["lifter"]
+            share = r["sign"][0] / max(r["sign"][1], 1)
+            ok = r["3d"][0] <= 10.0 and share >= 0.9
+            data["kinect_goal_met"] = ok
+            text += (f"\n\nGoal from 2-D only (median ≤ 10°, depth sign right in ≥ 90 % of the bones > 20° out of "
+                     f"the image plane): {verdict(ok)}.")  # fmt: skip
+        md.append(text)
+    # Speed: the network alone and the whole lifting step, one onnxruntime thread.
+    lifter = Lifter.load(threads=1)
+    seqs = sets.get("kinect") or sets["corpus"]
+    prepared = [prepare_keypoints(s, confidence=opt["confidence"], max_gap=round(opt["max_gap"] * s.fps),
+                                  min_cutoff=opt["min_cutoff"], beta=opt["beta"], d_cutoff=opt["d_cutoff"],
+                                  zero_phase=opt["zero_phase"]) for s in seqs]  # fmt: skip
+    frames = sum(p[0].shape[0] for p in prepared)
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for points, good, _, scale in prepared:
+            lifter.directions(points, good, scale)
+        best = min(best, time.perf_counter() - t0)
+    fps = frames / best
+    size = DEFAULT_LIFTER.stat().st_size
+    data["speed"] = {"frames": frames, "fps": fps, "bytes": size, "meta": lifter.meta}
+    train = lifter.meta.get("train", {})
+    md.append(
+        "### The shipped lifter\n\n`robodance/retarget/models/lifter.onnx`: "
+        f"{size / 1e6:.2f} MB (goal < 5 MB: {verdict(size < 5e6)}), {train.get('parameters', 0):,} parameters, "
+        f"receptive field {lifter.meta['receptive_field']} frames; trained by `make lifter` on {train.get('minutes')} min "
+        f"of the corpus (seed {train.get('seed')}, {train.get('train_frames', 0):,} filmed frames, {train.get('steps')} steps, "
+        f"{train.get('seconds')} s). Speed on one core (onnxruntime, 1 thread, features and network, best of 3 over "
+        f"{frames:,} frames): **{fps:,.0f} frames/s** (goal ≥ 5,000: {verdict(fps >= 5000)})."
+    )
+    md.append(
+        "What the retargeter asks the robot for, before the IK (as in *Depth: what the retargeter asks for*): "
+        "the angle between its arm-bone directions and the dancer's 3-D bones; 2-D: against the dancer's image. "
+        "`python bench/bench_depth.py --lifter` reproduces it."
+    )
+    path = write_section("depth-lifter", "Depth: the learned lifter (2-D only)", "\n\n".join(md), data)
     print(path.read_text())
     return 0
 

@@ -16,6 +16,7 @@ ORDER = (
     "retarget",
     "depth",
     "depth-input",
+    "depth-lifter",
     "feasibility",
     "sim",
     "hardware",

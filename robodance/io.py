@@ -30,6 +30,7 @@ __all__ = [
     "check_output_path",
     "check_version",
     "clean_stale_temporaries",
+    "onnx_session",
     "read_json",
     "write_json",
     "write_text",
@@ -281,3 +282,21 @@ def read_json(path: PathLike, *, what: str = "JSON file") -> Any:
         raise FormatError(f"{p}: not valid JSON ({e.msg} at line {e.lineno})") from e
     except UnicodeDecodeError as e:
         raise FormatError(f"{p}: not valid JSON (not UTF-8 text)") from e
+
+
+def onnx_session(model: str | bytes, *, threads: int = 1) -> Any:
+    """An onnxruntime CPU session for a small shipped graph (the generator, the lifter).
+
+    ``threads`` intra-op threads (1 is fastest for these small graphs), sequential execution, all
+    graph optimisations, warnings silenced. onnxruntime's own exceptions pass through: callers turn
+    them into their :class:`~robodance.errors.ModelError`.
+    """
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = threads
+    so.inter_op_num_threads = 1
+    so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    so.log_severity_level = 3
+    return ort.InferenceSession(model, so, providers=["CPUExecutionProvider"])

@@ -54,8 +54,9 @@ FOUNDATION = {"_types"}
 
 #: Heavy third-party libraries and the module prefixes allowed to import them.
 HEAVY: dict[str, tuple[str, ...]] = {
-    "torch": ("generate.model", "generate.train", "generate.export", "generate.build_model", "cli.gen"),
-    "onnx": ("generate.export",),
+    "torch": ("generate.model", "generate.train", "generate.export", "generate.build_model", "cli.gen",
+              "retarget.lifter_train"),
+    "onnx": ("generate.export", "retarget.lifter_train"),
     "mujoco": ("robot.model", "robot.draft", "robot.collision", "robot.torque", "robot.feasibility", "retarget",
                "backends.sim", "backends.render", "backends.record", "backends.vbus.twin", "session",
                "ensemble_scene", "studio.scene"),

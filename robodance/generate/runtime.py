@@ -28,7 +28,7 @@ from robodance.errors import FormatError, ModelError, UsageError
 from robodance.generate import mdn
 from robodance.generate.data import Codec, beat_features, resample, to_normalized
 from robodance.generate.presets import Preset, preset_from_dict
-from robodance.io import PathLike, check_input_file, check_version
+from robodance.io import PathLike, check_input_file, check_version, onnx_session
 from robodance.limits import DANCE_SECONDS
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import KEYPOINT_NAMES, NUM_KEYPOINTS
@@ -169,8 +169,6 @@ class Generator:
             path: ``.onnx`` file written by ``robodance export``.
             threads: onnxruntime intra-op threads (1 is fastest for these small graphs).
         """
-        import onnxruntime as ort
-
         if path is None:
             if not DEFAULT_MODEL.exists():
                 raise ModelError(
@@ -179,14 +177,8 @@ class Generator:
             p = DEFAULT_MODEL
         else:
             p = check_input_file(path, what="model file")
-        so = ort.SessionOptions()
-        so.intra_op_num_threads = threads
-        so.inter_op_num_threads = 1
-        so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-        so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        so.log_severity_level = 3
         try:
-            sess = ort.InferenceSession(str(p), so, providers=["CPUExecutionProvider"])
+            sess = onnx_session(str(p), threads=threads)
         except Exception as e:  # onnxruntime raises its own exception classes (Fail, InvalidGraph, ...)
             raise ModelError(f"{p}: not a valid ONNX model ({type(e).__name__})") from e
         meta = dict(sess.get_modelmeta().custom_metadata_map)

@@ -45,9 +45,14 @@ __all__ = [
 ]
 
 #: Where the depth of each bone comes from (the ``depth`` retarget option): ``auto`` uses the
-#: input's 3-D points where it has them and the prior elsewhere; ``3d`` insists on 3-D points;
-#: ``prior`` ignores them ("in front" foreshortening only).
-DEPTH_SOURCES: Final[tuple[str, ...]] = ("auto", "3d", "prior")
+#: input's 3-D points where it has them and :data:`AUTO_WITHOUT_3D` for 2-D-only input; ``3d``
+#: insists on 3-D points; ``lifter`` lifts the 2-D with the learned lifter
+#: (:mod:`robodance.retarget.lifter`) even when 3-D points are there; ``prior`` ignores both
+#: ("in front" foreshortening only).
+DEPTH_SOURCES: Final[tuple[str, ...]] = ("auto", "3d", "lifter", "prior")
+#: What ``auto`` uses without 3-D points: the lifter only where it beats the prior on real dance
+#: (the Kinect takes from 2-D only, ``bench/bench_depth.py --lifter``); see docs/retargeting.md §3b.
+AUTO_WITHOUT_3D: Final[str] = "prior"
 #: A bone whose image is shorter than this fraction of its length points almost at the camera:
 #: its in-plane direction is noise, so the whole direction is taken from the 3-D points.
 _SHORT_IN_IMAGE: Final[float] = 0.15
@@ -326,6 +331,24 @@ def with_3d_depth(directions: F64, points: F64, lengths: dict[str, float], from_
     return out
 
 
+def _from_lifter(points: F64, good: Bool, scale: float, bones: tuple[Bone, ...]) -> tuple[F64, Bool] | None:
+    """The learned lifter's (T, B, 3) bone directions and (T, B) where they apply (its arm bones),
+    or None when ``bones`` has none of them."""
+    from robodance.retarget.lifter import OUTPUT_BONES, default_lifter
+
+    which = {(b.parent, b.child): k for k, b in enumerate(bones)}
+    slots = [(j, which[pc]) for j, pc in enumerate(OUTPUT_BONES) if pc in which]
+    if not slots:
+        return None
+    pred = default_lifter().directions(points, good, scale)
+    out = np.zeros((points.shape[0], len(bones), 3))
+    known = np.zeros((points.shape[0], len(bones)), dtype=bool)
+    for j, k in slots:
+        out[:, k] = pred[:, j]
+        known[:, k] = True
+    return out, known
+
+
 @dataclass(frozen=True)
 class LiftedPoses:
     """The 3-D evidence the IK follows.
@@ -336,8 +359,9 @@ class LiftedPoses:
         lengths: Calibrated dancer bone lengths per group, input units.
         scale: Dancer shoulder width, input units.
         bones: The bones.
-        depth: Where the depth came from: ``"3d"`` (the input's 3-D points) or ``"prior"``.
-        depth_share: Share of the active bones' frames whose depth came from 3-D points.
+        depth: Where the depth came from: ``"3d"`` (the input's 3-D points), ``"lifter"`` (the
+            learned lift of the 2-D) or ``"prior"``.
+        depth_share: Share of the active bones' frames whose depth came from 3-D points or the lifter.
     """
 
     directions: F64
@@ -397,6 +421,17 @@ def lift(
     lengths = calibrate_lengths(points, good, scale, bones, proportional)
     active = np.array([bool(usable[index_of(b.parent)] and usable[index_of(b.child)]) for b in bones])
     directions = bone_directions(points, lengths, bones)
+    if depth == "lifter" or (depth == "auto" and poses.keypoints_3d is None and AUTO_WITHOUT_3D == "lifter"):
+        lifted = _from_lifter(points, good, scale, bones)
+        if lifted is not None:
+            from_lift, known = lifted
+            known &= active[None, :]
+            share = float(known.sum() / max(1, active.sum() * known.shape[0]))
+            directions = with_3d_depth(directions, points, lengths, from_lift, known, bones)
+            return LiftedPoses(directions, active, lengths, scale, bones, depth="lifter", depth_share=share)
+        if depth == "lifter":
+            raise FormatError(f"{where}: depth=lifter, but no arm bone can be lifted; use depth=prior")
+        return LiftedPoses(directions, active, lengths, scale, bones)
     got = None if depth == "prior" else depth_from_3d(
         poses, confidence=confidence, max_gap=max_gap, min_cutoff=min_cutoff, beta=beta, d_cutoff=d_cutoff,
         zero_phase=zero_phase, mirror=mirror, bones=bones,

@@ -87,9 +87,9 @@ def test_depth_option() -> None:
     assert retarget_poses(flat, cfg, verify=False).source["depth"]["source"] == "prior"
     with pytest.raises(FormatError, match="depth=3d, but the poses have no 3-D points"):
         retarget_poses(flat, cfg, depth="3d")
-    with pytest.raises(UsageError, match="retarget option depth must be one of auto, 3d, prior, got 'sonar'"):
+    with pytest.raises(UsageError, match="retarget option depth must be one of auto, 3d, lifter, prior, got 'sonar'"):
         retarget_poses(poses, cfg, depth="sonar")
-    with pytest.raises(UsageError, match="retarget option depth must be one of auto, 3d, prior, got 1.0"):
+    with pytest.raises(UsageError, match="retarget option depth must be one of auto, 3d, lifter, prior, got 1.0"):
         retarget_poses(poses, cfg, depth=1.0)
 
 
@@ -106,5 +106,5 @@ def test_cli_depth_option(tmp_path, cli) -> None:  # type: ignore[no-untyped-def
     assert load_choreography(out).source["depth"]["source"] == "prior"
     code, _, err = cli("retarget", dance, "-o", tmp_path / "x.chor.json", "--set", "depth=sonar")
     assert code == 2
-    assert_one_line_error(err, "retarget option depth must be one of auto, 3d, prior, got 'sonar'")
+    assert_one_line_error(err, "retarget option depth must be one of auto, 3d, lifter, prior, got 'sonar'")
     assert not (tmp_path / "x.chor.json").exists()
