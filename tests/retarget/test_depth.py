@@ -87,9 +87,13 @@ def test_depth_option() -> None:
     assert retarget_poses(flat, cfg, verify=False).source["depth"]["source"] == "prior"
     with pytest.raises(FormatError, match="depth=3d, but the poses have no 3-D points"):
         retarget_poses(flat, cfg, depth="3d")
-    with pytest.raises(UsageError, match="retarget option depth must be one of auto, 3d, lifter, prior, got 'sonar'"):
+    with pytest.raises(
+        UsageError, match="retarget option depth must be one of auto, 3d, lifter, prior, got 'sonar'"
+    ):
         retarget_poses(poses, cfg, depth="sonar")
-    with pytest.raises(UsageError, match="retarget option depth must be one of auto, 3d, lifter, prior, got 1.0"):
+    with pytest.raises(
+        UsageError, match="retarget option depth must be one of auto, 3d, lifter, prior, got 1.0"
+    ):
         retarget_poses(poses, cfg, depth=1.0)
 
 
