@@ -15,9 +15,6 @@ instructions), :mod:`.server` (the pty, wire timing, scheduled faults), :mod:`.f
 
 from __future__ import annotations
 
-import os
-from collections.abc import Callable
-
 import numpy as np
 
 from robodance._types import F64
@@ -70,45 +67,15 @@ def servos_for_robot(
 
 
 class VBus(ServedBus):
-    """A virtual bus for ``robot``, served on a pty: :attr:`port` is what a client opens.
+    """A virtual Protocol 2.0 bus for ``robot``, served on a pty (arguments: :class:`ServedBus`)."""
 
-    Args:
-        robot: Its joints give the servos (ID, model) and the start pose's ticks.
-        pose: Start pose, rad (default: home).
-        baud: Bus baud (default: the config's).
-        link: Also expose the pty at this path (a symlink); an existing file or link there is
-            refused unless ``overwrite``.
-        timing: Model wire time and Return Delay Time.
-        faults: Faults to inject.
-        on_tick: Called with the servos' time each time they advance (digital twin hook).
-        tau: Servo position-loop lag, s.
-    """
+    bus: VirtualBus
 
-    def __init__(
-        self,
-        robot: RobotConfig,
-        *,
-        pose: F64 | None = None,
-        baud: int | None = None,
-        link: str | os.PathLike[str] | None = None,
-        timing: bool = True,
-        faults: FaultPlan | None = None,
-        on_tick: Callable[[float], None] | None = None,
-        tau: float = 0.03,
-        overwrite: bool = False,
-    ) -> None:
-        self.robot = robot
-        self.baud = check_baud(baud or robot.bus.baud, "baud" if baud else f"{robot.name}: bus baud")
-        self.bus = VirtualBus(servos_for_robot(robot, pose=pose, baud=self.baud, tau=tau))
-        self.server = VBusServer(
-            self.bus,
-            baud=self.baud,
-            link=link,
-            timing=timing,
-            faults=faults,
-            on_tick=on_tick,
-            overwrite=overwrite,
-        )
+    def _bus_baud(self, robot: RobotConfig, baud: int | None) -> int:
+        return check_baud(baud or robot.bus.baud, "baud" if baud else f"{robot.name}: bus baud")
+
+    def _make_bus(self, robot: RobotConfig, pose: F64 | None, baud: int, tau: float) -> VirtualBus:
+        return VirtualBus(servos_for_robot(robot, pose=pose, baud=baud, tau=tau))
 
     def servo(self, dxl_id: int) -> VirtualServo:
         return self.bus.servos[dxl_id]

@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import os
 from collections.abc import Iterable
 from typing import Any, cast
 
@@ -44,8 +43,7 @@ from robodance.backends.dynamixel.protocol1 import (
 )
 from robodance.backends.dynamixel.tables import ItemSpec, ModelSpec, Reg, load_model
 from robodance.backends.dynamixel.units import JointUnits
-from robodance.backends.vbus.faults import FaultPlan
-from robodance.backends.vbus.server import ServedBus, VBusServer
+from robodance.backends.vbus.server import ServedBus
 from robodance.backends.vbus.servo import GoalWrite
 from robodance.robot.config import RobotConfig
 
@@ -335,26 +333,13 @@ class VBus1(ServedBus):
     """A Protocol 1.0 virtual bus for ``robot`` on a pty (the same faults and timing as
     :class:`robodance.backends.vbus.VBus`, served by :class:`VBusServer` with a 1.0 parser)."""
 
-    def __init__(
-        self,
-        robot: RobotConfig,
-        *,
-        pose: F64 | None = None,
-        baud: int | None = None,
-        link: str | os.PathLike[str] | None = None,
-        timing: bool = True,
-        faults: FaultPlan | None = None,
-        tau: float = 0.03,
-        overwrite: bool = False,
-    ) -> None:
-        self.robot = robot
-        self.baud = baud or robot.bus.baud
-        self.bus = VirtualBus1(servos1_for_robot(robot, pose=pose, baud=self.baud, tau=tau))
-        # The server only needs the bus's duck type (handle, update, servos, silent, ...).
-        self.server = VBusServer(
-            cast(Any, self.bus), baud=self.baud, link=link, timing=timing, faults=faults, overwrite=overwrite
-        )
-        self.server._parser = cast(Any, Packet1Parser())
+    bus: VirtualBus1
+
+    def _make_bus(self, robot: RobotConfig, pose: F64 | None, baud: int, tau: float) -> VirtualBus1:
+        return VirtualBus1(servos1_for_robot(robot, pose=pose, baud=baud, tau=tau))
+
+    def _parser(self) -> Packet1Parser:
+        return Packet1Parser()
 
     def servo(self, dxl_id: int) -> VirtualServo1:
         return self.bus.servos[dxl_id]

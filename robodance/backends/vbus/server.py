@@ -26,12 +26,14 @@ import tty
 from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
-from typing import Self
+from typing import Any, Self
 
+from robodance._types import F64
 from robodance.backends.dynamixel.protocol import PacketParser
 from robodance.backends.vbus.engine import Reply, VirtualBus
 from robodance.backends.vbus.faults import FaultPlan
 from robodance.errors import OutputError
+from robodance.robot.config import RobotConfig
 
 __all__ = ["ServedBus", "Serves", "VBusServer"]
 
@@ -327,10 +329,56 @@ class VBusServer(Serves):
 
 
 class ServedBus(Serves):
-    """What a virtual bus of either protocol (:class:`~robodance.backends.vbus.VBus`,
-    :class:`~robodance.backends.vbus.protocol1.VBus1`) does through its :class:`VBusServer`."""
+    """A virtual bus for ``robot``, served on a pty: :attr:`port` is what a client opens. What a
+    bus of either protocol (:class:`~robodance.backends.vbus.VBus`,
+    :class:`~robodance.backends.vbus.protocol1.VBus1`) does through its :class:`VBusServer`; each
+    says how its servos are made (:meth:`_make_bus`) and its packets parsed (:meth:`_parser`).
 
-    server: VBusServer
+    Args:
+        robot: Its joints give the servos (ID, model) and the start pose's ticks.
+        pose: Start pose, rad (default: home).
+        baud: Bus baud (default: the config's).
+        link: Also expose the pty at this path (a symlink); an existing file or link there is
+            refused unless ``overwrite``.
+        timing: Model wire time and Return Delay Time.
+        faults: Faults to inject.
+        on_tick: Called with the servos' time each time they advance (digital twin hook).
+        tau: Servo position-loop lag, s.
+        overwrite: Let ``link`` replace an existing file or link.
+
+    ``link``, ``timing``, ``faults``, ``on_tick`` and ``overwrite`` go to the :class:`VBusServer`.
+    """
+
+    bus: Any
+
+    def __init__(
+        self,
+        robot: RobotConfig,
+        *,
+        pose: F64 | None = None,
+        baud: int | None = None,
+        tau: float = 0.03,
+        **serve: Any,
+    ) -> None:
+        self.robot = robot
+        self.baud = self._bus_baud(robot, baud)
+        self.bus = self._make_bus(robot, pose, self.baud, tau)
+        # The server only needs the bus's duck type (handle, update, servos, silent, ...); how it
+        # is served (link, timing, faults, on_tick, overwrite) is the server's business.
+        self.server = VBusServer(self.bus, baud=self.baud, **serve)
+        parser = self._parser()
+        if parser is not None:
+            self.server._parser = parser
+
+    def _bus_baud(self, robot: RobotConfig, baud: int | None) -> int:
+        return baud or robot.bus.baud
+
+    def _make_bus(self, robot: RobotConfig, pose: F64 | None, baud: int, tau: float) -> Any:
+        raise NotImplementedError
+
+    def _parser(self) -> Any:
+        """The packet parser of the protocol (None: Protocol 2.0's, the server's own)."""
+        return None
 
     @property
     def port(self) -> str:
