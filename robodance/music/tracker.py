@@ -47,6 +47,8 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F64
+
 __all__ = [
     "BPM_GRID",
     "TempoPath",
@@ -58,7 +60,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-F64 = npt.NDArray[np.float64]
 
 #: Tempo grid of the salience, BPM: 1 % steps over 30-300.
 BPM_GRID: Final[F64] = np.exp(np.arange(math.log(30.0), math.log(300.0) + 1e-9, math.log(1.01)))

@@ -20,7 +20,7 @@ from typing import Any, Final, Literal
 import numpy as np
 import numpy.typing as npt
 
-from robodance._types import F64
+from robodance._types import F64, Bool
 from robodance.errors import FormatError, UsageError
 from robodance.limits import check_memory
 from robodance.pose.sequence import PoseSequence
@@ -43,7 +43,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-Mask = npt.NDArray[np.bool_]
 
 #: Torso (neck to mid-hip) over shoulder width of an adult, for sequences without hips: Winter,
 #: *Biomechanics and Motor Control of Human Movement*, 4th ed., fig. 4.1 (Drillis & Contini):
@@ -56,7 +55,7 @@ Smoother = Literal["none", "one-euro", "savgol"]
 # -- helpers ------------------------------------------------------------------------------------
 
 
-def _present(poses: PoseSequence) -> Mask:
+def _present(poses: PoseSequence) -> Bool:
     """(T, 18) True where confidence > 0."""
     return poses.confidence > 0
 
@@ -75,14 +74,14 @@ def _rebuild(poses: PoseSequence, xy: F64, conf: F64, xyz: F64 | None = None, **
     return replace(poses, keypoints=kp, keypoints_3d=k3, **changes)
 
 
-def _torso_lengths(xy: F64, present: Mask) -> F64:
+def _torso_lengths(xy: F64, present: Bool) -> F64:
     """(T,) neck to mid-hip length, NaN where the neck or a hip is missing."""
     ok = present[:, NECK] & present[:, R_HIP] & present[:, L_HIP]
     mid_hip = (xy[:, R_HIP] + xy[:, L_HIP]) / 2.0
     return np.where(ok, np.linalg.norm(xy[:, NECK] - mid_hip, axis=-1), np.nan)
 
 
-def _scale_of(xy: F64, present: Mask, what: str) -> tuple[float, str]:
+def _scale_of(xy: F64, present: Bool, what: str) -> tuple[float, str]:
     torso = _torso_lengths(xy, present)
     torso = torso[np.isfinite(torso) & (torso > 0)]
     if torso.size:
@@ -261,7 +260,7 @@ def smooth_one_euro(
     return _rebuild(poses, xy, poses.confidence.astype(np.float64), xyz)
 
 
-def _safe_scale(values: F64, present: Mask) -> tuple[float, str]:
+def _safe_scale(values: F64, present: Bool) -> tuple[float, str]:
     try:
         return _scale_of(values, present, "keypoints_3d")
     except FormatError:

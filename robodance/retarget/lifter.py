@@ -28,6 +28,7 @@ from typing import Any, Final
 import numpy as np
 import numpy.typing as npt
 
+from robodance._types import F32, F64, Bool
 from robodance.errors import ModelError
 from robodance.io import onnx_session
 from robodance.pose.skeleton import index_of
@@ -45,9 +46,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-F32 = npt.NDArray[np.float32]
-F64 = npt.NDArray[np.float64]
-Bool = npt.NDArray[np.bool_]
 
 #: The body keypoints the lifter sees (COCO-18 names; no face).
 INPUT_KEYPOINTS: Final[tuple[str, ...]] = (

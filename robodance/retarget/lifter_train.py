@@ -34,6 +34,7 @@ import numpy.typing as npt
 import torch
 from torch import nn
 
+from robodance._types import F32, F64
 from robodance.io import atomic_output
 from robodance.pose.corpus import synthesize
 from robodance.pose.corpus.camera import CorpusCamera, camera_from_metadata
@@ -57,8 +58,6 @@ __all__ = ["LifterNet", "TrainOptions", "export", "make_data", "train"]
 
 log = logging.getLogger(__name__)
 
-F32 = npt.NDArray[np.float32]
-F64 = npt.NDArray[np.float64]
 
 #: Random cameras per corpus take.
 CAMERAS_PER_TAKE: Final[int] = 4

@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING, Any, Final
 import numpy as np
 import numpy.typing as npt
 
-from robodance._types import F64
+from robodance._types import F64, Bool
 from robodance.errors import UsageError
 from robodance.limits import SPEED, check_memory
 from robodance.robot.choreo import Choreography
@@ -64,7 +64,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-B = npt.NDArray[np.bool_]
 
 CHECKS: Final[tuple[str, ...]] = ("limits", "speed", "accel", "torque", "collision")
 UNITS: Final[dict[str, str]] = {
@@ -202,14 +201,14 @@ class FeasibilityReport:
 # --- episodes -----------------------------------------------------------------------------
 
 
-def _runs(mask: B) -> list[tuple[int, int]]:
+def _runs(mask: Bool) -> list[tuple[int, int]]:
     """[start, stop) index ranges of the True runs of a 1-D mask."""
     m = np.concatenate([[False], mask, [False]]).astype(np.int8)
     d = np.diff(m)
     return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
 
 
-def _episodes(kind: str, where: str, mask: B, value: F64, limit: F64 | float, t: F64,
+def _episodes(kind: str, where: str, mask: Bool, value: F64, limit: F64 | float, t: F64,
               frame: npt.NDArray[np.int64]) -> list[Violation]:  # fmt: skip
     """One :class:`Violation` per run of ``mask``; ``value``/``limit``/``t``/``frame`` per sample."""
     lim = np.broadcast_to(np.asarray(limit, dtype=np.float64), mask.shape)
@@ -593,12 +592,12 @@ def _fix_dynamics(robot: RobotConfig, changes: list[str]) -> _Dynamics | None:
     return dyn
 
 
-def _static_ok(dyn: _Dynamics, qs: F64, robot: RobotConfig) -> B:
+def _static_ok(dyn: _Dynamics, qs: F64, robot: RobotConfig) -> Bool:
     """(K,) poses clear of self-collision whose gravity plus gear friction stays within
     :data:`_STATIC_SHARE` of each joint's ``max_torque``."""
     zero = np.zeros_like(qs)
     tau = np.abs(dyn.torques(qs, zero, zero)) + dyn.friction
-    ok: B = np.all(tau <= _STATIC_SHARE * robot.max_torque, axis=1) & (dyn.clearance(qs) >= 0.0)
+    ok: Bool = np.all(tau <= _STATIC_SHARE * robot.max_torque, axis=1) & (dyn.clearance(qs) >= 0.0)
     return ok
 
 
