@@ -111,18 +111,27 @@ class Renderer:
         self.robot = robot
         self.model = load_model(robot)
         self.scene = RobotScene(robot, self.model)
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # the cache (held briefly: arrays are fetched during a render)
+        self._rendering = threading.Lock()  # one render at a time
         self._cache: OrderedDict[str, Rendered] = OrderedDict()
 
     def get(self, key: str) -> Rendered | None:
         with self._lock:
             return self._cache.get(key)
 
+    def _cached(self, key: str) -> Rendered | None:
+        with self._lock:
+            r = self._cache.get(key)
+            if r is not None:
+                self._cache.move_to_end(key)
+            return r
+
     def _keep(self, r: Rendered) -> Rendered:
-        self._cache[r.key] = r
-        self._cache.move_to_end(r.key)
-        while len(self._cache) > CACHE:
-            self._cache.popitem(last=False)
+        with self._lock:
+            self._cache[r.key] = r
+            self._cache.move_to_end(r.key)
+            while len(self._cache) > CACHE:
+                self._cache.popitem(last=False)
         return r
 
     def _finish(self, key: str, chor: Choreography, keypoints: F32, frame: str, source: str,
@@ -148,12 +157,12 @@ class Renderer:
         """
         from robodance.compose import compose, to_choreography
 
-        with self._lock:
+        with self._rendering:
             score, song_beats = latest()
             key = render_key(score, song_beats)
-            if key in self._cache:
-                self._cache.move_to_end(key)
-                return self._cache[key]
+            hit = self._cached(key)
+            if hit is not None:
+                return hit
             comp = compose(score, song_beats=song_beats)
             chor = to_choreography(comp, self.robot, model=self.model)
             infos = {sp.index: sp.info for sp in comp.spans if sp.info}
@@ -164,9 +173,10 @@ class Renderer:
     def file(self, path: Path, kind: str) -> Rendered:
         """A choreography (``kind`` ``choreography``) or pose sequence (``poses``) file."""
         key = "file-" + hashlib.sha256(f"{path}:{path.stat().st_mtime_ns}".encode()).hexdigest()[:16]
-        with self._lock:
-            if key in self._cache:
-                return self._cache[key]
+        with self._rendering:
+            hit = self._cached(key)
+            if hit is not None:
+                return hit
             if kind == "choreography":
                 from robodance.errors import UsageError
                 from robodance.retarget import forward_keypoints

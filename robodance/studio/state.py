@@ -105,13 +105,11 @@ class Studio:
             from robodance.compose import load_score
 
             score = load_score(path)
-            song = (
-                self.music if self.music is not None else (score.resolve(score.song) if score.song else None)
-            )
-            if song is not None and not (
-                song.resolve() == self.folder.root or self.folder.root in song.resolve().parents
-            ):
-                raise PathRefused(f"{path.name}: its song {song} lies outside {self.folder.root}")
+            song = self.music  # --music: the user named it on the command line
+            if song is None and score.song is not None:
+                song = score.resolve(score.song)
+                if self.folder.root not in song.resolve().parents:
+                    raise PathRefused(f"{path.name}: its song {score.song} lies outside {self.folder.root}")
             beats = self._song_beats(song, score) if song is not None else None
             doc = ScoreDocument(path, score, song, beats)
         else:
@@ -120,6 +118,11 @@ class Studio:
             self.doc = doc
         log.info("opened %s", path)
         return self.timeline()
+
+    def _song_name(self, song: Path) -> str:
+        """A song inside the folder by its path there; one given with --music elsewhere by its name."""
+        full = song.resolve()
+        return self.folder.relative(full) if self.folder.root in full.parents else song.name
 
     def _doc(self) -> ScoreDocument | DanceDocument:
         if self.doc is None:
@@ -137,9 +140,7 @@ class Studio:
             doc = self._doc()
             t = doc.timeline()
             t["path"] = self.folder.relative(doc.path)
-            t["song"] = (
-                self.folder.relative(doc.song) if isinstance(doc, ScoreDocument) and doc.song else None
-            )
+            t["song"] = self._song_name(doc.song) if isinstance(doc, ScoreDocument) and doc.song else None
             return t
 
     def state(self) -> dict[str, Any]:
@@ -225,7 +226,7 @@ class Studio:
             starts = np.linspace(0, len(x), bins, endpoint=False).astype(np.int64)
             lo, hi = np.minimum.reduceat(x, starts), np.maximum.reduceat(x, starts)
         return {
-            "song": self.folder.relative(song),
+            "song": self._song_name(song),
             "duration": round(audio.duration, 4),
             "min": np.round(lo, 4).tolist(),
             "max": np.round(hi, 4).tolist(),

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from robodance.compose import load_score
+from robodance.studio.files import PathRefused
 from robodance.studio.server import DEFAULT_HOST, StudioOptions, StudioServer
-from tests.studio.conftest import Client
+from tests.studio.conftest import EXAMPLES, Client
 
 ROUTES = [
     ("GET", "/api/state"),
@@ -253,3 +254,21 @@ def test_the_song_waveform_and_beat_grid(client: Client) -> None:
     status, audio = client.get("/api/song/audio")
     assert status == 200 and audio == (client.server.studio.folder.root / "drums.ogg").read_bytes()
     client.post("/api/open", {"path": "piece.score.toml"})
+
+
+def test_a_scores_song_outside_the_folder_is_refused_but_music_given_on_the_command_line_is_not(
+    tmp_path: Path,
+) -> None:
+    (tmp_path / "inner").mkdir()
+    text = (EXAMPLES / "song.score.toml").read_text().replace('song = "drums.ogg"', 'song = "../drums.ogg"')
+    (tmp_path / "inner" / "s.score.toml").write_text(text)
+    (tmp_path / "drums.ogg").write_bytes((EXAMPLES / "drums.ogg").read_bytes())
+    with pytest.raises(PathRefused, match="lies outside"):
+        StudioServer(StudioOptions(file=tmp_path / "inner" / "s.score.toml"))
+    s = StudioServer(StudioOptions(file=tmp_path / "inner" / "s.score.toml", music=tmp_path / "drums.ogg"))
+    try:
+        t = s.studio.timeline()
+        assert t["song"] == "drums.ogg" and t["beats"] > 0
+        assert s.studio.song()["song"] == "drums.ogg"
+    finally:
+        s.socket.close()
