@@ -50,6 +50,8 @@ def register(commands: Commands) -> None:
     beat = mus.add_mutually_exclusive_group()
     beat.add_argument("--music", type=Path, help="a song whose beats and thala drive the dance")
     beat.add_argument("--tap", action="store_true", help="set the tempo by tapping (`tap` on --control)")
+    beat.add_argument("--mic", nargs="?", const="", metavar="FILE",
+                      help="follow the beats heard on the sound card (or in FILE, played as if heard)")  # fmt: skip
     mus.add_argument(
         "--bpm", type=float, help="a steady tempo (with --music: the song's, if detection is wrong)"
     )
@@ -105,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         configure_gl()
     robot = load_robot(args.robot)
     opt = LiveOptions(port=args.port, seconds=args.seconds, seed=args.seed, model=args.model, bpm=args.bpm,
-                      music=args.music, thala=args.thala, tap=args.tap, record=args.record,
+                      music=args.music, thala=args.thala, tap=args.tap, mic=args.mic, record=args.record,
                       telemetry=args.telemetry, plot=args.plot, control=args.control,
                       temperature=args.temperature, energy=args.energy, mirror=args.mirror, baud=args.baud, warp=not args.no_warp)  # fmt: skip
     if args.seconds is None:

@@ -82,6 +82,7 @@ class LiveOptions:
         music: A song whose beats drive the dance (and, on servos, played on the sound card).
         thala: The song's thala.
         tap: Follow the tempo tapped with Space / ``tap``.
+        mic: Follow the beats heard: ``""`` the sound card, or a recording standing in for it.
         record: Write what was danced there (a ``*.chor.json``) and its poses beside it.
         telemetry: Telemetry file (.npz/.csv); on servos default ``out/live-<time>.telemetry.npz``.
         plot: Tracking plot (.png) on servos.
@@ -102,6 +103,7 @@ class LiveOptions:
     music: Path | None = None
     thala: str = "adi"
     tap: bool = False
+    mic: Path | str | None = None
     record: Path | None = None
     telemetry: Path | None = None
     plot: Path | None = None
@@ -129,6 +131,17 @@ def _beat_clock(opt: LiveOptions, bpm_default: float, now: Callable[[], float]) 
     """The beat clock and the song (decoded Audio, for the sound card) if any."""
     from robodance.music.tap import check_bpm
 
+    if opt.mic is not None:
+        from robodance.live.mic import FileInput, MicBeat, SoundCardInput
+
+        if opt.mic:  # a recording stands in for the sound card
+            from robodance.music.audio import load_audio
+
+            audio = load_audio(opt.mic)
+            return MicBeat(FileInput(audio.samples, audio.rate), now, bpm=bpm_default), None
+        card = SoundCardInput()
+        card.start()
+        return MicBeat(card, now, bpm=bpm_default), None
     if opt.music is not None:
         from robodance.music.dance import song_grid
 
