@@ -68,20 +68,30 @@ def test_a_minute_live_is_checked_ahead_recorded_and_replays_identically(
     np.testing.assert_allclose(replay[:n], live[:n], atol=2e-5)
 
 
-def test_ctrl_c_stops_by_the_stop_policy_and_keeps_the_recording(cli: Cli) -> None:
-    # A dance without --seconds runs until Ctrl-C: deliver it from a timer (wall time bound).
-    fired = threading.Event()
+def test_ctrl_c_stops_by_the_stop_policy_and_keeps_the_recording(
+    cli: Cli, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A dance without --seconds runs until Ctrl-C: deliver it from another thread once 3 s have
+    # been danced (the play loop's own handler is in place then), waiting at most 300 s of wall time.
+    fired, dancing = threading.Event(), threading.Event()
+    real = LiveSource.sample
+
+    def sample(self: LiveSource, t: float) -> np.ndarray:
+        if t > 3.0:
+            dancing.set()
+        return real(self, t)
+
+    monkeypatch.setattr(LiveSource, "sample", sample)
 
     def interrupt() -> None:
-        fired.set()
-        os.kill(os.getpid(), signal.SIGINT)
+        if dancing.wait(timeout=300.0):
+            fired.set()
+            os.kill(os.getpid(), signal.SIGINT)
 
-    timer = threading.Timer(12.0, interrupt)
-    timer.start()
-    try:
-        code, out, err = cli("live", "--sim", "--record", "c.chor.json", "--telemetry", "c.npz")
-    finally:
-        timer.cancel()
+    thread = threading.Thread(target=interrupt, daemon=True)
+    thread.start()
+    code, out, err = cli("live", "--sim", "--record", "c.chor.json", "--telemetry", "c.npz")
+    thread.join(timeout=5.0)
     assert fired.is_set()
     assert code == 130, err
     assert "(interrupted)" in out
