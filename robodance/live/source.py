@@ -66,9 +66,12 @@ CHUNK: Final[int] = 3
 #: A steering command re-plans the chunks that start more than this far past the playhead, s.
 KEEP: Final[float] = 0.1
 #: Below this checked margin, s, the playhead slows down ...
-SLOW_MARGIN: Final[float] = 0.3
+SLOW_MARGIN: Final[float] = 0.45
 #: ... to at most this fraction of real time at no margin.
 MIN_RATE: Final[float] = 0.1
+#: Slowest the playhead's rate may fall when the margin shrinks, 1/s (from 1 to MIN_RATE in
+#: under SLOW_MARGIN s of play).
+_MIN_SLEW: Final[float] = 2.5
 #: Failed checks of a chunk before it is replaced by a recovery motion home.
 RETRIES: Final[int] = 2
 #: Temperature factor of each retry.
@@ -332,6 +335,10 @@ class LiveSource:
         else:
             dr = np.inf
         dr = min(dr, 10.0)  # 1/s: from full speed to a stop in no less than 0.1 s even when still
+        if wish < self._rate:
+            # Never so slow to slow down that the checked frames run out: running out holds the
+            # last frame, a far harder stop than the r'·v this adds to the planned accelerations.
+            dr = max(dr, _MIN_SLEW)
         return float(np.clip(wish, self._rate - dr * step, self._rate + dr * step))
 
     # -- making frames in a thread of its own (real time) ----------------------------------------
