@@ -1,6 +1,6 @@
 """Every robot, built-in and third-party (``tests/robots``), on the shared Kinect takes.
 
-    python bench/bench_robots.py [--takes N] [--sim-seconds S]
+    python bench/bench_robots.py [--takes N] [--max-frames F] [--sim-seconds S] [--robots a,b]
 
 Per robot: the arm-bone accuracy (median / p90 of the angle between each dancer bone the robot
 has and the robot's matching bone in the front view, over every frame of every take), the takes
@@ -35,6 +35,16 @@ def _robots() -> list[tuple[str, str]]:
     from tests.robots import THIRD_PARTY_CONFIGS, robot_id
 
     return [(n, n) for n in list_builtin_robots()] + [(robot_id(p), p) for p in THIRD_PARTY_CONFIGS]
+
+
+def _head(s: Any, frames: int) -> Any:
+    """The first ``frames`` frames of a pose sequence."""
+    import dataclasses
+
+    if s.num_frames <= frames:
+        return s
+    k3 = None if s.keypoints_3d is None else s.keypoints_3d[:frames]
+    return dataclasses.replace(s, keypoints=s.keypoints[:frames], keypoints_3d=k3)
 
 
 def _longest_run(mask: np.ndarray) -> int:
@@ -100,7 +110,9 @@ def _robot(name: str, arg: str, seqs: list[Any], sim_seconds: float) -> dict[str
         frames += s.num_frames
         first = first or chor
         back = forward_keypoints(cfg, chor.positions, s.fps, model=rm)
-        e = bone_angle_errors(s, back)
+        e = bone_angle_errors(
+            s, back, mirror=bool(chor.source["mirrored"]), upright=bool(chor.source["upright"])
+        )
         arm = [e[b] for b in ARM_BONES if b in e and np.isfinite(e[b]).any()]
         if arm:
             stack = np.vstack(arm)
@@ -125,6 +137,9 @@ def _robot(name: str, arg: str, seqs: list[Any], sim_seconds: float) -> dict[str
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     ap.add_argument("--takes", type=int, default=0, help="use only the first N takes (0: all)")
+    ap.add_argument(
+        "--max-frames", type=int, default=0, help="use only the first F frames of each take (0: all)"
+    )
     ap.add_argument("--sim-seconds", type=float, default=20.0)
     ap.add_argument("--robots", default="", help="comma-separated subset (names as in the table)")
     a = ap.parse_args()
@@ -139,6 +154,8 @@ def main() -> None:
     seqs = load_sequences(kinect_dir)
     if a.takes:
         seqs = seqs[: a.takes]
+    if a.max_frames:
+        seqs = [_head(s, a.max_frames) for s in seqs]
     wanted = set(a.robots.split(",")) if a.robots else None
     rows = []
     for name, arg in _robots():
@@ -150,9 +167,24 @@ def main() -> None:
         print(f"{name}: median {r['median']:.2f}° p90 {r['p90']:.2f}° bad {len(r['bad_takes'])} "
               f"viol {r['violations_before']}->{r['violations_after']} sim {r['sim']} "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)  # fmt: skip
+    if wanted:  # a subset: keep the other robots' rows of the last full run
+        import json
+
+        from bench._common import RESULTS
+
+        old = RESULTS / "robots.json"
+        if old.is_file():
+            fresh = {r["robot"] for r in rows}
+            kept = [r for r in json.loads(old.read_text())["rows"] if r["robot"] not in fresh]
+            order = [n for n, _ in _robots()]
+            rows = sorted(
+                [*rows, *kept], key=lambda r: order.index(r["robot"]) if r["robot"] in order else 99
+            )
     frames = rows[0]["frames"] if rows else 0
     md = [
-        f"Every robot on the shared Kinect takes ({len(seqs)} takes, {frames:,} frames), default options.",
+        f"Every robot on the shared Kinect takes ({len(seqs)} takes"
+        + (f", the first {a.max_frames} frames of each" if a.max_frames else "")
+        + f"; {frames:,} frames), default options.",
         "Accuracy: angle between each dancer arm bone and the robot's matching bone in the front view",
         "(the bones the robot has: both arms on a humanoid, the right arm on an arm). Violations: "
         "feasibility-check findings summed over the takes, as retargeted and after `check --fix`. "

@@ -117,12 +117,22 @@ def run_retarget(args: argparse.Namespace) -> int:
     poses = load_sequence(args.poses)
     chor = retarget_poses(poses, robot, source_file=str(args.poses), model=model, **options)
     back = forward_keypoints(robot, chor.positions, chor.fps, model=model)
-    summary = summarize(bone_angle_errors(poses, back, mirror=bool(chor.source["options"]["mirror"])))
+    summary = summarize(
+        bone_angle_errors(
+            poses, back, mirror=bool(chor.source["mirrored"]), upright=bool(chor.source["upright"])
+        )
+    )
     save_choreography(args.output, chor, inputs=(args.poses,))
     arms = summary.get("arms", {}).get("median", float("nan"))
     print(
         f"wrote {args.output}: {chor.num_frames} frames ({chor.duration:.1f} s at {chor.fps:g} fps) for "
-        f"{robot.name}; bones {', '.join(chor.source['bones'])}; median arm bone error {arms:.1f}° in the image"
+        f"{robot.name}; bones {', '.join(chor.source['bones'])}"
+        + (
+            f" (following the dancer's {chor.source['followed_arm'].replace('_', ' ')})"
+            if "followed_arm" in chor.source
+            else ""
+        )
+        + f"; median arm bone error {arms:.1f}° in the image"
     )
     print(f"check: {chor.source['feasibility']}")
     return 0

@@ -40,7 +40,12 @@ EVAL_BONES: Final[tuple[tuple[str, str, str], ...]] = (
 
 
 def bone_angle_errors(
-    dancer: PoseSequence, robot: PoseSequence, *, confidence: float = 0.3, mirror: bool = False
+    dancer: PoseSequence,
+    robot: PoseSequence,
+    *,
+    confidence: float = 0.3,
+    mirror: bool = False,
+    upright: bool = False,
 ) -> dict[str, F64]:
     """Per bone, the (n,) angles in degrees between dancer and robot bones, frames where both exist.
 
@@ -49,11 +54,15 @@ def bone_angle_errors(
         robot: The robot's keypoints, same number of frames.
         confidence: Dancer keypoints below this confidence are not compared.
         mirror: The dance was retargeted mirrored: compare with the mirrored dancer.
+        upright: A single arm followed the dancer upside down (``arm_mount = "upright"``,
+            :func:`robodance.retarget.follow.upright`): compare in the view turned upside down.
     """
     if dancer.num_frames != robot.num_frames:
         raise ValueError(f"frame counts differ: dancer {dancer.num_frames}, robot {robot.num_frames}")
     a = body_plane(dancer, mirror=mirror)
     b = body_plane(robot)
+    if upright:
+        b[..., 1] = -b[..., 1]
     ca = dancer.confidence[:, MIRROR] if mirror else dancer.confidence
     cb = robot.confidence
     out: dict[str, F64] = {}

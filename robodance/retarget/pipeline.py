@@ -37,6 +37,7 @@ from robodance.errors import ConfigError, FormatError, UsageError
 from robodance.pose.sequence import PoseSequence
 from robodance.progress import progress
 from robodance.retarget.branches import BranchSelector, find_chains
+from robodance.retarget.follow import FOLLOW, MOUNTS, follow_mirror, upright
 from robodance.retarget.head import head_joints
 from robodance.retarget.ik import BoneIK, robot_bones
 from robodance.retarget.lifting import BONES, DEPTH_SOURCES, lift
@@ -68,6 +69,8 @@ DEFAULT_OPTIONS: Final[dict[str, Any]] = {
     "d_cutoff": 1.0,  # Hz, One-Euro speed-estimate cutoff
     "zero_phase": True,  # run the One-Euro filter forward and backward (offline)
     "mirror": False,  # swap the dancer's left and right
+    "follow": "mapped",  # a single arm follows: mapped (same-named keypoints), right_arm, left_arm, auto
+    "arm_mount": "hanging",  # a single arm: hanging (follows directions as they are) or upright (down <-> up)
     "depth": "auto",  # bone depth from: auto (3-D points where the input has them, else the prior), 3d, prior
     "depth_weight": 0.3,  # weight of the depth prior against the image-plane components
     "depth_weight_3d": 0.3,  # weight of the depth rows when the depth comes from 3-D points
@@ -97,7 +100,7 @@ _TYPES: Final[dict[str, type | tuple[type, ...]]] = {
     )
     for k, v in DEFAULT_OPTIONS.items()
 }
-_CHOICES: Final[dict[str, tuple[str, ...]]] = {"depth": DEPTH_SOURCES}
+_CHOICES: Final[dict[str, tuple[str, ...]]] = {"depth": DEPTH_SOURCES, "follow": FOLLOW, "arm_mount": MOUNTS}
 _RANGES: Final[dict[str, tuple[float, float]]] = {
     "confidence": (0.0, 1.0), "max_gap": (0.0, math.inf), "min_cutoff": (0.0, math.inf),
     "beta": (0.0, math.inf), "d_cutoff": (1e-6, math.inf), "depth_weight": (0.0, 10.0),
@@ -175,12 +178,19 @@ def retarget_poses(poses: PoseSequence, robot: RobotConfig, *, source_file: str 
     if rm.shoulder_width > 0:
         proportional = {BONES[b.index].group: b.length / rm.shoulder_width
                         for b in bones if BONES[b.index].group == "head"}  # fmt: skip
+    # Arm mode: a single arm follows the dancer arm `follow` picks (mirrored when it is the other side).
+    flip, followed_arm = follow_mirror(str(opts["follow"]), set(rm.sites), poses,
+                                       confidence=float(opts["confidence"]), where=str(robot.path or robot.name))  # fmt: skip
+    mirror = bool(opts["mirror"]) != flip
     lifted = lift(
         poses, confidence=opts["confidence"], max_gap=round(opts["max_gap"] * poses.fps),
         min_cutoff=opts["min_cutoff"], beta=opts["beta"], d_cutoff=opts["d_cutoff"],
-        zero_phase=opts["zero_phase"], mirror=opts["mirror"], bones=BONES, proportional=proportional,
+        zero_phase=opts["zero_phase"], mirror=mirror, bones=BONES, proportional=proportional,
         where=where, depth=opts["depth"],
     )  # fmt: skip
+    flipped = upright(str(opts["arm_mount"]), set(rm.sites), where=str(robot.path or robot.name))
+    if flipped:  # an arm standing on its base follows the dancer's arm turned upside down
+        lifted = dataclasses.replace(lifted, directions=lifted.directions * np.array([1.0, 1.0, -1.0]))
     # With 3-D points the depth rows are data, not a weak prior.
     depth_weight = float(opts["depth_weight_3d"] if lifted.depth == "3d" else opts["depth_weight"])
     held = np.zeros(robot.num_joints, dtype=bool)  # joints of chains whose bones are never seen
@@ -253,7 +263,11 @@ def retarget_poses(poses: PoseSequence, robot: RobotConfig, *, source_file: str 
         "dancer_bone_lengths": {k: round(v / lifted.scale, 4) for k, v in lifted.lengths.items()},
         "depth": {"source": lifted.depth, "share_3d": round(lifted.depth_share, 4), "weight": depth_weight},
         "feasibility": feasibility,
+        "mirrored": mirror,
+        "upright": flipped,
     }
+    if followed_arm is not None:
+        source["followed_arm"] = followed_arm
     if selector is not None:
         st = selector.stats
         source["branches"] = {"seeded_chains": st.seeds, "checks": st.checks, "switches": st.switches,
