@@ -186,7 +186,7 @@ def main() -> None:
         + (f", the first {a.max_frames} frames of each" if a.max_frames else "")
         + f"; {frames:,} frames), default options.",
         "Accuracy: angle between each dancer arm bone and the robot's matching bone in the front view",
-        "(the bones the robot has: both arms on a humanoid, the right arm on an arm). Violations: "
+        "(the bones the robot has: both arms on a humanoid; on an arm, its one arm against the dancer arm it followed, in the arm-mode view: mirrored and upside down as retargeted, `docs/robots.md`). Frames/s: retargeting speed on a shared, loaded 2-core machine. Violations: "
         "feasibility-check findings summed over the takes, as retargeted and after `check --fix`. "
         f"Tilt: the floating base's largest tilt over the first {a.sim_seconds:g} s of the first take "
         "played in simulation (— for a fixed base). Goals: humanoids median ≤ 2°, p90 ≤ 8°, no take "
