@@ -271,14 +271,17 @@ def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--minutes", type=float, default=5.0, help="procedural corpus length (default 5)")
     ap.add_argument("--quick", action="store_true", help="3 Kinect takes only")
+    ap.add_argument("--kinect-only", action="store_true",
+                    help="re-measure only the Kinect table; every other figure is kept from bench/results/retarget.json")  # fmt: skip
     args = ap.parse_args(argv)
 
     from robodance import progress
     from robodance.pose.corpus import synthesize
 
     progress.set_enabled(False)
+    if args.kinect_only:
+        return _kinect_only(args.quick)
     data: dict[str, Any] = {"goal_fps": 1000, "goal_median_deg": 3.0}
-    md: list[str] = []
 
     corpus = synthesize(args.minutes, 0)
     data["corpus"] = {r: _accuracy(corpus, r) for r in ROBOTS}
@@ -311,8 +314,47 @@ def main(argv: list[str]) -> int:
     data["branches_corpus"] = {r: _branches(corpus, r) for r in ROBOTS}
     data["mirror_max_deg"] = {r: _mirror(demo, r) for r in ROBOTS}
     branch_figure(demo, FIGURE)
+    data["minutes"] = args.minutes
+    path = write_section("retarget", "Retargeting", _markdown(data), data)
+    print(path.read_text())
+    return 0
 
-    fps_all = [v["fps"] for k in ("corpus", "kinect") if k in data for v in data[k].values()]
+
+def _kinect_only(quick: bool) -> int:
+    """Re-measure the Kinect table (after a change to the importer), keep the rest of the last run."""
+    import json
+
+    from bench._common import RESULTS, today
+    from robodance.pose.loaders import load_sequences
+
+    kinect_dir = SHARED_DATA / "bvh"
+    if not kinect_dir.is_dir():
+        print(f"bench_retarget: {kinect_dir} not found; nothing to measure", file=sys.stderr)
+        return 0
+    data = json.loads((RESULTS / "retarget.json").read_text())
+    kinect = load_sequences(kinect_dir)[: 3 if quick else None]
+    data["kinect"] = {r: _accuracy(kinect, r) for r in ROBOTS}
+    data.setdefault("measured_before", data["date"])
+    data["kinect_measured"] = today()
+    for key in ("name", "date", "machine"):
+        data.pop(key, None)
+    path = write_section("retarget", "Retargeting", _markdown(data), data)
+    print(path.read_text())
+    return 0
+
+
+def _markdown(data: dict[str, Any]) -> str:
+    md: list[str] = []
+    minutes = data.get("minutes", 5.0)
+    ablation = data["ablation_corpus_robodancer_arms_median_deg"]
+    if "kinect_measured" in data:
+        md.append(
+            f"The Kinect table was re-measured on {data['kinect_measured']} (takes imported with the anatomy "
+            f"check's side swap); every other figure of this section is from {data['measured_before']}, "
+            "and the speed range is the corpus'. The Kinect frames/s column is of a machine shared by six jobs."
+        )
+    fps_keys = ("corpus",) if "kinect_measured" in data else ("corpus", "kinect")
+    fps_all = [v["fps"] for k in fps_keys if k in data for v in data[k].values()]
     md.append(
         "Retargeting speed (whole pipeline: gating, One-Euro, lifting, mink IK with self-collision "
         f"avoidance, servo tracker, feasibility check of the result): **{min(fps_all):,.0f}–{max(fps_all):,.0f} frames/s** "
@@ -328,7 +370,7 @@ def main(argv: list[str]) -> int:
     else:
         md.append("### Kinect data set\n\nSkipped: the shared data set is not on this machine.")
     md.append(
-        f"### Procedural corpus ({args.minutes:g} min, seed 0; detector noise, dropouts, camera yaw ≤ 30°)\n\n"
+        f"### Procedural corpus ({minutes:g} min, seed 0; detector noise, dropouts, camera yaw ≤ 30°)\n\n"
         + _table(data["corpus"])
     )
     st = data["stages_ms_per_frame"]
@@ -358,7 +400,7 @@ def main(argv: list[str]) -> int:
         f"### Branch choice and limit avoidance (a joint within {ON_LIMIT} rad of a limit is on it)\n\n"
         "The `make demo` dance (seed 0, 20 s of it; the demo plays the first 12; frozen in `tests/golden/demo_seed0.poses.npz`):\n\n"
         + _branch_table(data["branches_demo"])
-        + f"\n\nProcedural corpus ({args.minutes:g} min, seed 0):\n\n"
+        + f"\n\nProcedural corpus ({minutes:g} min, seed 0):\n\n"
         + _branch_table(data["branches_corpus"])
         + "\n\nMirror test on the demo dance (largest joint difference between the mirrored dancer's "
         "dance and the mirror image of the dance): "
@@ -369,9 +411,7 @@ def main(argv: list[str]) -> int:
         "### Servo model lag (1 Hz sine command through a position actuator in MuJoCo)\n\n"
         + "\n".join(f"- {r}: **{1e3 * v:.0f} ms**" for r, v in data["servo_lag_s"].items())
     )
-    path = write_section("retarget", "Retargeting", "\n\n".join(md), data)
-    print(path.read_text())
-    return 0
+    return "\n\n".join(md)
 
 
 if __name__ == "__main__":
