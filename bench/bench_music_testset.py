@@ -151,7 +151,7 @@ def measure_bas(rows: list[dict[str, Any]], fast: bool) -> dict[str, Any]:
     except Exception as e:
         return {"skipped": f"no shipped model ({e})"}
     songs = [m() for m in catalogue(fast=fast)]
-    songs = [s for s in songs if s.category == "carnatic"][: (2 if fast else 6)]
+    songs = [s for s in songs if s.category == "carnatic"][: (2 if fast else 4)]
     out = []
     for s in songs:
         grid = track_beats(Audio(s.samples, s.rate), thala=s.thala)
@@ -168,6 +168,11 @@ def measure_bas(rows: list[dict[str, Any]], fast: bool) -> dict[str, Any]:
         )
         print(f"BAS {s.name}: {out[-1]['bas']:.3f} (clicks {out[-1]['bas_clicks']:.3f})", flush=True)
     return {"rows": out, "model": f"{gen.info.name}"}
+
+
+def _flags(row: dict[str, Any]) -> str:
+    """The flags of the alternatives offered, each once."""
+    return ", ".join(dict.fromkeys(row["alternatives"])) or "-"
 
 
 def _mean(xs: list[float]) -> float:
@@ -220,13 +225,13 @@ def _markdown(rows: list[dict[str, Any]], bas: dict[str, Any], fast: bool) -> tu
     for r in rows:
         if "f" not in r:
             lines.append(f"| {r['name']} | - | {r['tempo']:.1f} | - | - | {r['sections']} | {r['confidence']:.2f} | "
-                         f"{', '.join(r['alternatives']) or '-'} |")  # fmt: skip
+                         f"{_flags(r)} |")  # fmt: skip
             continue
         secs = (
             " / ".join(f"{x:.2f}" for x in r["section_f"]) if len(r["section_f"]) > 1 else str(r["sections"])
         )
         lines.append(f"| {r['name']} | {r['true_tempo']:.1f} | {r['tempo']:.1f} | {r['f']:.3f} ({r['f_librosa']:.3f}) | "
-                     f"{r['sam']:.2f} | {secs} | {r['confidence']:.2f} | {', '.join(r['alternatives']) or '-'} |")  # fmt: skip
+                     f"{r['sam']:.2f} | {secs} | {r['confidence']:.2f} | {_flags(r)} |")  # fmt: skip
     goals = []
     c = summary.get("carnatic")
     if c:
@@ -272,9 +277,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fast", action="store_true", help="the small subset the tests use")
     ap.add_argument("--no-write", action="store_true", help="print, do not write bench/results")
     ap.add_argument("--no-dance", action="store_true", help="skip the BAS of generated dances")
+    ap.add_argument("--render", action="store_true", help="only rewrite the Markdown from the last JSON")
     args = ap.parse_args(argv)
-    rows = measure(args.fast)
-    bas = {"skipped": "--no-dance"} if args.no_dance else measure_bas(rows, args.fast)
+    if args.render:
+        import json
+
+        from _common import RESULTS
+
+        data = json.loads((RESULTS / "music-testset.json").read_text())
+        rows, bas, args.fast = data["rows"], data["bas"], data["fast"]
+    else:
+        rows = measure(args.fast)
+        bas = {"skipped": "--no-dance"} if args.no_dance else measure_bas(rows, args.fast)
     md, summary = _markdown(rows, bas, args.fast)
     print(md)
     if not args.no_write:

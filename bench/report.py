@@ -22,6 +22,7 @@ ORDER = (
     "hardware",
     "firmware",
     "music",
+    "music-testset",
     "studio",
 )
 

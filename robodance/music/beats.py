@@ -453,9 +453,11 @@ def _describe(graded: list[dict[str, Any]], times: F64, bpm: float | None
                 if o["p"] >= 1 / 3 and math.isfinite(tempo) and BPM_MIN <= t <= BPM_MAX:
                     alts.append({"kind": o["kind"], "what": f"{t:.1f} BPM ({o['kind']}){where}",
                                  "flag": f"--bpm {t:.0f}", "p": round(o["p"], 3), "bpm": round(t, 2)})  # fmt: skip
-        if g["off_beat_ratio"] >= 0.6:
-            alts.append({"kind": "phase", "what": f"the off-beats{where} (half a beat later)", "flag": "--phase off",
-                         "p": round(float(min(1.0, g["off_beat_ratio"])), 3)})  # fmt: skip
+        # --phase moves the whole grid: one alternative for the song, however many sections ask.
+        if g["off_beat_ratio"] >= 0.6 and not any(a["kind"] == "phase" for a in alts):
+            ratio = max(float(x["off_beat_ratio"]) for x in graded)
+            alts.append({"kind": "phase", "what": "the off-beats (half a beat later)", "flag": "--phase off",
+                         "p": round(min(1.0, ratio), 3)})  # fmt: skip
     if len(secs) > 1 and times.size > 2:
         one = 60.0 / float(np.median(np.diff(times)))
         changes = ", ".join(f"{a['tempo']:.0f} -> {b['tempo']:.0f} BPM at {b['start']:.1f} s"
