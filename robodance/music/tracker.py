@@ -1,6 +1,6 @@
 """Beat tracking for music whose tempo moves and whose strokes are syncopated (issue 14).
 
-The method is a **tempogram with a cycle-aware dynamic programme**, in three passes:
+The method is a **tempogram with a cycle-aware dynamic programme**, in four passes:
 
 1. **Local tempo** (:func:`tempo_path`). In windows of 8 s every 0.5 s, the *hybrid* salience of
    each tempo on a 1 %-spaced grid over 30-300 BPM is the autocorrelation of the onset envelope at
@@ -11,7 +11,10 @@ The method is a **tempogram with a cycle-aware dynamic programme**, in three pas
    periods). Carnatic percussion repeats its phrases cycle by cycle, so the cycle lag is where a
    syncopated pattern is most self-similar even when single beats are not struck, and it tells the
    beat from its subdivisions (at twice the tempo the cycle lag is half a cycle, where a phrase
-   does not repeat). A log-normal tempo prior (``carnatic``: 90 BPM, 0.8 octave) breaks the
+   does not repeat). A tempo also takes the salience of its 2 and 4 subdivisions (on
+   :data:`PULSE_GRID`, up to 1200 BPM: a laya's strokes), in full where the pulse is played
+   music and only by the cycle's evidence where it is machine-steady (:func:`_evidence`: a click
+   at 180 BPM stays 180). A log-normal tempo prior (``carnatic``: 90 BPM, 0.8 octave) breaks the
    remaining ties. A Viterbi path through the windows gives the tempo curve: a change of up to
    2 % per window costs little, a larger one a fixed price, so an accelerando is followed and a
    step change is one jump.
@@ -28,6 +31,11 @@ The method is a **tempogram with a cycle-aware dynamic programme**, in three pas
    it). A mridangam's combined stroke swells for 20-40 ms; its steepest rise is late, its start is
    not. Beats with no stroke (a rest) keep the programme's time, corrected by the median lag the
    snapped ones showed.
+4. **Cycle phase** (:func:`fold_phase`). The onset and combined-stroke envelopes are folded onto
+   the cycle, 12 bins a beat, keeping the lower quartile over cycles (the sam is struck in every
+   cycle, a phrase's accent comes and goes); the best rotation of the thala's template gives the
+   sam and, where it is a quarter, third or half beat off the grid, moves the grid there (then
+   pass 3 again).
 
 **Confidence and alternatives** (:func:`assess`). Per section: *clarity* (the normalised
 autocorrelation at the chosen period; white noise has about 0), the *octave margin* (the chosen
