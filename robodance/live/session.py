@@ -112,7 +112,7 @@ class LiveOptions:
     energy: int = 3
     mirror: bool = False
     baud: int | None = None
-    lookahead: float = 0.6
+    lookahead: float = 1.0
     warp: bool = True
 
 

@@ -60,18 +60,18 @@ log = logging.getLogger(__name__)
 
 
 #: Checked dance the playhead keeps ahead of it, s (the issue asks for at least 0.5 s).
-LOOKAHEAD: Final[float] = 0.6
+LOOKAHEAD: Final[float] = 1.0
 #: Frames per chunk (the unit of checking and of re-planning).
 CHUNK: Final[int] = 3
 #: A steering command re-plans the chunks that start more than this far past the playhead, s.
 KEEP: Final[float] = 0.1
 #: Below this checked margin, s, the playhead slows down ...
-SLOW_MARGIN: Final[float] = 0.45
+SLOW_MARGIN: Final[float] = 0.8
 #: ... to at most this fraction of real time at no margin.
 MIN_RATE: Final[float] = 0.1
 #: Slowest the playhead's rate may fall when the margin shrinks, 1/s (from 1 to MIN_RATE in
 #: under SLOW_MARGIN s of play).
-_MIN_SLEW: Final[float] = 2.5
+_MIN_SLEW: Final[float] = 1.2
 #: Failed checks of a chunk before it is replaced by a recovery motion home.
 RETRIES: Final[int] = 2
 #: Temperature factor of each retry.
@@ -329,7 +329,7 @@ class LiveSource:
             q0, q1, q2 = self._frames[k - 1], self._frames[k], self._frames[k + 1]
             v = np.abs(q2 - q0) / (2 * self.dt)
             a = np.abs(q2 - 2 * q1 + q0) / self.dt**2
-            room = 0.9 * self.robot_config.max_accel - self._rate**2 * a
+            room = 0.97 * self.robot_config.max_accel - self._rate**2 * a
             fast = v > 1e-6
             dr = float(np.min(np.maximum(room[fast], 0.0) / v[fast], initial=np.inf))
         else:
