@@ -48,25 +48,7 @@ _SPEEDS: dict[int, int] = {
 }  # fmt: skip
 
 
-class Serves:
-    """``with`` starts and always stops (the server, and the buses served by one)."""
-
-    def start(self) -> Self:
-        raise NotImplementedError
-
-    def stop(self) -> None:
-        raise NotImplementedError
-
-    def __enter__(self) -> Self:
-        return self.start()
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.stop()
-
-
-class VBusServer(Serves):
+class VBusServer:
     """Serve ``bus`` on a new pty until :meth:`stop`.
 
     Args:
@@ -123,7 +105,7 @@ class VBusServer(Serves):
         """Seconds since the server started (the servos' clock)."""
         return time.perf_counter() - self._t0
 
-    def start(self) -> Self:
+    def start(self) -> VBusServer:
         self._master, self._slave = pty.openpty()
         tty.setraw(self._slave)
         self.port = self._pty_name = os.ttyname(self._slave)
@@ -178,6 +160,14 @@ class VBusServer(Serves):
                 # Only our own link: someone may have put another file there since.
                 if self.link.is_symlink() and os.readlink(self.link) == self._pty_name:
                     self.link.unlink()
+
+    def __enter__(self) -> VBusServer:
+        return self.start()
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.stop()
 
     # --- fault API (thread-safe) --------------------------------------------------------------
 
@@ -326,6 +316,24 @@ class VBusServer(Serves):
             except OSError:
                 return
             self._bus_free = t
+
+
+class Serves:
+    """``with`` starts and always stops (the server, and the buses served by one)."""
+
+    def start(self) -> Self:
+        raise NotImplementedError
+
+    def stop(self) -> None:
+        raise NotImplementedError
+
+    def __enter__(self) -> Self:
+        return self.start()
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.stop()
 
 
 class ServedBus(Serves):
