@@ -15,7 +15,6 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-import numpy.typing as npt
 
 from robodance._types import F64, U8
 from robodance.backends.base import JointState
@@ -155,20 +154,17 @@ class _StickPanel:
         self.poses = poses
         self.size = size
         self.frame_times = frame_times
-        self._keypoints: npt.NDArray[np.floating] = poses.keypoints
-        frame = poses.frame
-        self._label = "source poses"
+        seen, self._label = poses, "source poses"
         if view != "front":
             if poses.keypoints_3d is not None:
-                from robodance.pose.views import view_keypoints
+                from robodance.pose.views import turned
 
-                self._keypoints = view_keypoints(poses.keypoints_3d, poses.keypoints[..., 2], view)
-                frame = "normalized"  # y up
-                self._label = f"source poses, 3-D, {view}"
+                seen, self._label = turned(poses, view), f"source poses, 3-D, {view}"
             else:
                 self._label = "source poses (2-D: front only)"
+        self._keypoints = seen.keypoints
         # One view fitted to the whole sequence, so the figure does not jump around.
-        self._view = View.fit(self._keypoints, frame, size)
+        self._view = View.fit(seen.keypoints, seen.frame, size)
 
     def frame(self, t: float) -> U8:
         from robodance.pose.render import render_frame

@@ -49,6 +49,7 @@ from robodance.pose.skeleton import (
     R_SHOULDER,
     R_WRIST,
 )
+from robodance.pose.views import turned
 
 __all__ = [
     "BONE_COLOURS",
@@ -360,25 +361,10 @@ def render_video(
         from robodance.pose.clean import resample
 
         seq = resample(poses, fps)
-    rows = [render_frames(_turned(seq, v), size, view=view if v == "front" else None, style=style,
+    rows = [render_frames(turned(seq, v), size, view=view if v == "front" else None, style=style,
                           captions=captions) for v in views]  # fmt: skip
     frames = (np.concatenate(row, axis=0) if len(row) > 1 else row[0] for row in zip(*rows, strict=True))
     with VideoWriter(path, seq.fps, (size[0], size[1] * len(views)), inputs=inputs) as video:
         for frame in progress(frames, total=seq.num_frames, desc="rendering", unit="frame"):
             video.write(frame)
     return Path(path)
-
-
-def _turned(poses: PoseSequence, view: str) -> PoseSequence:
-    """``poses`` seen from ``view``: the front is the sequence as it is; another view is its 3-D
-    keypoints turned (``robodance.pose.views``) as a ``normalized`` (y up) sequence."""
-    if view == "front":
-        return poses
-    from dataclasses import replace
-
-    from robodance.pose.views import view_keypoints
-
-    if poses.keypoints_3d is None:
-        raise ValueError(f"the {view} view needs keypoints_3d")
-    kp = view_keypoints(poses.keypoints_3d, poses.keypoints[..., 2], view)
-    return replace(poses, keypoints=kp, frame="normalized", image_size=None)

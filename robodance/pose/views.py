@@ -21,9 +21,10 @@ import numpy as np
 import numpy.typing as npt
 
 from robodance.errors import UsageError
+from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import index_of
 
-__all__ = ["VIEWS", "parse_views", "view_keypoints", "view_yaw"]
+__all__ = ["VIEWS", "parse_views", "turned", "view_keypoints", "view_yaw"]
 
 
 #: Named views: the orbit angle, degrees towards the performer's left, from the front camera.
@@ -92,3 +93,20 @@ def view_keypoints(keypoints_3d: npt.NDArray[np.floating], confidence: npt.NDArr
     out[..., 1] = p[..., 1]
     out[..., 2] = np.where(np.all(np.isfinite(k3), axis=-1), conf, 0.0)
     return out
+
+
+def turned(poses: PoseSequence, name: str) -> PoseSequence:
+    """``poses`` seen from view ``name``: the front is the sequence as it is; another view is
+    its 3-D keypoints turned (:func:`view_keypoints`) as a ``normalized`` (y up) sequence.
+
+    Raises:
+        ValueError: another view than the front of a sequence without ``keypoints_3d``.
+    """
+    if name == "front":
+        return poses
+    if poses.keypoints_3d is None:
+        raise ValueError(f"the {name} view needs keypoints_3d")
+    from dataclasses import replace
+
+    kp = view_keypoints(poses.keypoints_3d, poses.keypoints[..., 2], name)
+    return replace(poses, keypoints=kp, frame="normalized", image_size=None)
