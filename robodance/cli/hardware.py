@@ -416,20 +416,25 @@ def run_vbus(args: argparse.Namespace) -> int:
         log.info(
             "robot %s: servos %s at %d baud%s", robot.name, ids, vb.baud, " (MuJoCo twin)" if args.sim else ""
         )
-        t_end = None if args.seconds is None else time.monotonic() + args.seconds
-        try:
-            while t_end is None or time.monotonic() < t_end:
-                time.sleep(0.1)
-                if vb.server.error is not None:
-                    raise RuntimeError("the virtual bus stopped") from vb.server.error
-        except KeyboardInterrupt:
-            pass
+        _serve(vb.server, args.seconds)
     trips = sum(1 for s in vb.bus.servos.values() if s.watchdog_tripped)
     print(
         f"vbus: served {vb.bus.packets} packets, {len(vb.goal_writes)} goal writes, "
         f"{len(vb.torque_events)} torque changes, {trips} watchdog trip(s)"
     )
     return 0
+
+
+def _serve(server: Any, seconds: float | None) -> None:
+    """Serve until ``seconds`` have passed (None: until Ctrl-C); a server that stopped on an error raises."""
+    t_end = None if seconds is None else time.monotonic() + seconds
+    try:
+        while t_end is None or time.monotonic() < t_end:
+            time.sleep(0.1)
+            if server.error is not None:
+                raise RuntimeError("the virtual bus stopped") from server.error
+    except KeyboardInterrupt:
+        pass
 
 
 def _run_vbus1(args: argparse.Namespace, robot: Any, plan: Any) -> int:
@@ -452,13 +457,6 @@ def _run_vbus1(args: argparse.Namespace, robot: Any, plan: Any) -> int:
     )
     with vb:
         print(f"vbus: {vb.port} (Protocol 1.0)", flush=True)
-        t_end = None if args.seconds is None else time.monotonic() + args.seconds
-        try:
-            while t_end is None or time.monotonic() < t_end:
-                time.sleep(0.1)
-                if vb.server.error is not None:
-                    raise RuntimeError("the virtual bus stopped") from vb.server.error
-        except KeyboardInterrupt:
-            pass
+        _serve(vb.server, args.seconds)
     print(f"vbus: {len(vb.goal_writes)} goal writes")
     return 0
