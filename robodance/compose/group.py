@@ -189,9 +189,11 @@ def generate_group(gen: Generator, options: GroupOptions) -> GroupDance:
                 result.coupled.append(scores[best])
                 # The baseline: a part made without regard to the partner (own dance as the only
                 # prime, no choice), from the first candidate's seed.
-                alone = cands[0] if prime is own else gen.generate(
-                    phrase / gen.fps, seeds[0], opt.temperature, prime=_seq(gen, own)).keypoints  # fmt: skip
-                result.independent.append(coupling(opt.relation, alone, partner))
+                if prime is own:  # together: the first candidate is that part, already scored
+                    result.independent.append(scores[0])
+                else:
+                    alone = gen.generate(phrase / gen.fps, seeds[0], opt.temperature, prime=_seq(gen, own))
+                    result.independent.append(coupling(opt.relation, alone.keypoints, partner))
             else:
                 best = 0
             chosen = cands[best]
@@ -246,7 +248,7 @@ def write_group(dance: GroupDance, robots: Sequence[RobotConfig], out: PathLike,
     from robodance.errors import InfeasibleError
     from robodance.io import atomic_dir
     from robodance.pose.sequence import save_poses
-    from robodance.retarget import load_model, retarget_poses
+    from robodance.retarget import RobotModel, load_model, retarget_poses
     from robodance.robot.choreo import save_choreography
     from robodance.robot.feasibility import check_feasibility, fix_choreography
 
@@ -265,9 +267,13 @@ def write_group(dance: GroupDance, robots: Sequence[RobotConfig], out: PathLike,
         f'(independent parts {np.mean(dance.independent or [0.0]):.2f})"',
     ]
     out_dir = Path(out)
+    models: dict[Path | str, RobotModel] = {}  # one compiled model per robot, however many dance
     with atomic_dir(out_dir, inputs=inputs) as tmp:
         for i, (part, robot, member) in enumerate(zip(dance.parts, robots, names, strict=True)):
-            chor = retarget_poses(part, robot, model=load_model(robot), source_file=f"{member}.npz")
+            key = robot.path if robot.path is not None else robot.name
+            if key not in models:
+                models[key] = load_model(robot)
+            chor = retarget_poses(part, robot, model=models[key], source_file=f"{member}.npz")
             report = check_feasibility(chor, robot)
             if not report.ok:
                 chor, changes = fix_choreography(chor, robot)
