@@ -50,6 +50,7 @@
 #include <string.h>
 #include <sys/inotify.h>
 #include <sys/prctl.h>
+#include <sys/resource.h>
 #include <termios.h>
 #include <time.h>
 #include <unistd.h>
@@ -754,6 +755,13 @@ int main(int argc, char **argv)
     }
     signal(SIGPIPE, SIG_IGN);
     prctl(PR_SET_TIMERSLACK, 1UL); /* ns: precise short sleeps (default slack is 50 us) */
+    /* A simulation that falls behind wall time looks to the host like a board that stopped answering:
+     * its replies come later and later until the host's packet timeouts expire. Running at real time
+     * takes 35-45 % of a core (measured), which a loaded 2-core machine (a test run with two workers) does not
+     * always leave it, so it asks for a larger share where that is allowed (root or CAP_SYS_NICE). It
+     * never takes more than real time needs: it sleeps whenever it has caught up with the wall clock. */
+    if (!getenv("RDSIM_FREE") && setpriority(PRIO_PROCESS, 0, -10) != 0)
+        errno = 0; /* not permitted: normal priority */
     memset(&fw, 0, sizeof(fw));
     if (elf_read_firmware(elf, &fw) != 0) {
         fprintf(stderr, "rdsim: cannot read %s\n", elf);

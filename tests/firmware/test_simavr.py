@@ -4,6 +4,7 @@ input, the Bus Watchdog, EEPROM persistence, a brown-out, and a 12-channel contr
 
 from __future__ import annotations
 
+import os
 import struct
 import time
 from collections.abc import Callable
@@ -119,6 +120,13 @@ def test_identity_ping_and_broadcast_ping(sim: Rdsim) -> None:
     _model, res, _err = s.ph.ping(s.port, 13)  # nobody
     assert res == sdk.COMM_RX_TIMEOUT
     s.close()
+
+
+def test_the_simulator_asks_for_the_cpu_it_needs_where_allowed(sim: Rdsim) -> None:
+    """Behind wall time the simulated board would look dead to the host (its replies later and later):
+    where the system allows it (root) the simulator runs at nice -10; elsewhere at its parent's priority."""
+    mine = os.getpriority(os.PRIO_PROCESS, 0)
+    assert os.getpriority(os.PRIO_PROCESS, sim.proc.pid) == (-10 if os.geteuid() == 0 else mine)
 
 
 def test_sync_write_drives_the_pins_and_sync_read_follows(sim: Rdsim) -> None:

@@ -10,6 +10,7 @@ when ROBODANCE_DOCS_SCREENSHOTS=1, else to the test's folder).
 from __future__ import annotations
 
 import base64
+import json
 import os
 from collections.abc import Iterator
 from pathlib import Path
@@ -69,6 +70,22 @@ def _robot_pixels(page: Any) -> bytes:
     return base64.b64decode(url.split(",", 1)[1])
 
 
+def _show(page: Any, t: float, frame: int) -> None:
+    """Seek to ``t`` s and wait until the page has drawn ``frame`` there (a draw after the seek)."""
+    drawn = page.evaluate("window.__studio.drawn")
+    page.evaluate(f"window.__studio.seek({t})")
+    page.wait_for_function(f"window.__studio.frame === {frame} && window.__studio.drawn > {drawn}")
+
+
+def _wait_names(page: Any, names: list[str]) -> None:
+    """Wait until the timeline's sections are ``names``, in order (the server has answered the edit)."""
+    page.wait_for_function(
+        "want => JSON.stringify(window.__studio.timeline.sections.filter(s => s.order !== undefined)"
+        ".map(s => s.name)) === want",
+        arg=json.dumps(names, separators=(",", ":")),
+    )
+
+
 def _click_block(page: Any, order: int) -> None:
     x, y = page.evaluate(f"window.__studio.blockCenter({order})")
     page.mouse.click(x, y)
@@ -83,17 +100,12 @@ def test_1_the_page_opens_the_score_and_draws_the_robot(page: Any) -> None:
     assert page.locator("#title").text_content().startswith("Natta, improvisation")
     assert _names(page)[:3] == ["opening", "natta", "improvisation"]
     assert page.locator("#feasibility").text_content() == "feasible"
-    page.evaluate("window.__studio.seek(0)")
-    page.wait_for_function("window.__studio.frame === 0")
-    page.wait_for_timeout(200)
+    _show(page, 0.0, 0)
     still = _robot_pixels(page)
-    page.evaluate("window.__studio.seek(4.0)")  # mid-natta: the arms are elsewhere
-    page.wait_for_function("window.__studio.frame === 120")
-    page.wait_for_timeout(200)
+    _show(page, 4.0, 120)  # mid-natta: the arms are elsewhere
     moved = _robot_pixels(page)
     assert still != moved
-    page.evaluate("window.__studio.seek(0)")
-    page.wait_for_timeout(200)
+    _show(page, 0.0, 0)
     assert _robot_pixels(page) == still  # the same frame draws the same picture
 
 
@@ -115,15 +127,11 @@ def test_3_drag_a_section_then_undo(page: Any) -> None:
     page.mouse.move((x0 + x1) / 2, y0, steps=5)
     page.mouse.move(x1 + 20, y0, steps=5)
     page.mouse.up()
-    page.wait_for_function("window.__studio.timeline.sections[2].name !== 'natta'")
-    after = _names(page)
-    assert after == [before[0], *before[2:5], before[1], *before[5:]], after
+    # The server's answer, whenever it comes (the drop only sends the move): natta after visharu.
+    _wait_names(page, [before[0], *before[2:5], before[1], *before[5:]])
     assert "moved 'natta'" in _status(page)
     page.click("#undo")
-    page.wait_for_function(
-        "window.__studio.timeline.sections.filter(s => s.order !== undefined)[1].name === 'natta'"
-    )
-    assert _names(page) == before
+    _wait_names(page, before)
 
 
 def test_4_mirror_a_section(page: Any) -> None:
@@ -172,8 +180,7 @@ def test_6_export_and_check(page: Any, studio: tuple[StudioServer, Path], cli) -
 def test_7_screenshot_for_the_docs(page: Any, tmp_path: Path) -> None:
     page.check("#traces")
     _click_block(page, 1)
-    page.evaluate("window.__studio.seek(5.0)")
-    page.wait_for_timeout(300)
+    _show(page, 5.0, 150)
     docs = os.environ.get("ROBODANCE_DOCS_SCREENSHOTS") == "1"
     target = (REPO / "docs" / "img") if docs else tmp_path
     target.mkdir(parents=True, exist_ok=True)
