@@ -34,6 +34,7 @@ import numpy as np
 
 from robodance._types import F64
 from robodance.backends.base import Backend, JointState
+from robodance.clock import wait_until
 from robodance.errors import BusError, ChoreographyError, RobodanceError
 from robodance.robot.choreo import Choreography
 from robodance.robot.config import RobotConfig
@@ -97,12 +98,7 @@ class WallClock:
         return time.perf_counter() - self._t0
 
     def wait_until(self, t: float) -> None:
-        while True:
-            remaining = t - self.now()
-            if remaining <= 0:
-                return
-            if remaining > self._spin:
-                time.sleep(remaining - self._spin)
+        wait_until(self.now, t, self._spin)
 
 
 class NullClock:

@@ -17,6 +17,7 @@ PKG = Path(__file__).resolve().parent.parent / "robodance"
 #: below cli imports cli (the session layer is for every front end: CLI, bench scripts, a studio).
 ALLOWED: dict[str, set[str]] = {
     "_types": set(),
+    "clock": set(),
     "errors": set(),
     "limits": {"errors"},
     "io": {"errors"},
@@ -49,8 +50,9 @@ ALLOWED: dict[str, set[str]] = {
     # the web studio: a front end of the compose/edit library, like the CLI (which alone imports it)
     "studio": {"errors", "io", "limits", "compose", "music", "pose", "retarget", "robot"},
 }
-#: Leaves under everything, importable from any layer: the numpy array aliases (numpy only).
-FOUNDATION = {"_types"}
+#: Leaves under everything, importable from any layer: the numpy array aliases (numpy only) and the
+#: deadline wait of every real-time clock (the standard library only).
+FOUNDATION = {"_types", "clock"}
 
 #: Heavy third-party libraries and the module prefixes allowed to import them.
 HEAVY: dict[str, tuple[str, ...]] = {

@@ -29,6 +29,7 @@ from collections.abc import Callable
 from typing import Any
 
 from robodance._types import F64
+from robodance.clock import wait_until
 from robodance.music.audio import Audio
 
 __all__ = ["AudioClock", "song_starter"]
@@ -100,12 +101,7 @@ class AudioClock:
         return self._song_at + heard
 
     def wait_until(self, t: float) -> None:
-        while True:
-            remaining = t - self.now()
-            if remaining <= 0:
-                return
-            if remaining > self._spin:
-                time.sleep(min(remaining - self._spin, 0.05))
+        wait_until(self.now, t, self._spin, longest=0.05)  # now() jumps when the first buffer is out
 
     # -- the song --------------------------------------------------------------------------------
     def song_time(self) -> float:

@@ -297,14 +297,7 @@ class DynamixelBackend(ServoBackend):
         self._alerted = set()
         if alerted:
             errors = tuple(self.servos.describe_errors(self.servos.hardware_errors(sorted(alerted))))
-        return JointState(
-            positions=q,
-            velocities=self._slow["velocities"],
-            currents=self._slow["currents"],
-            voltages=self._slow["voltages"],
-            temperatures=self._slow["temperatures"],
-            errors=errors,
-        )
+        return self._state(q, errors)
 
     def _read_present(self) -> tuple[F64, dict[int, ReadResult]]:
         """(J,) Present Position in ticks, and the group read's answers (one read)."""

@@ -230,15 +230,7 @@ class Dynamixel1Backend(ServoBackend):
     def read_state(self) -> JointState:
         data = self._read_block(_POS, 2)
         ticks = np.array([int.from_bytes(data[i], "little") for i in self.ids], dtype=np.float64)
-        q = self.units.to_rad(ticks)
-        return JointState(
-            positions=q,
-            velocities=self._slow["velocities"],
-            currents=self._slow["currents"],
-            voltages=self._slow["voltages"],
-            temperatures=self._slow["temperatures"],
-            errors=self._faults(),
-        )
+        return self._state(self.units.to_rad(ticks), self._faults())
 
     def advance(self, dt: float) -> None:
         if self._armed and self._ticks % self.slow_every == 0:

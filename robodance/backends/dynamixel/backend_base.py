@@ -10,7 +10,7 @@ import logging
 from typing import ClassVar
 
 from robodance._types import F64
-from robodance.backends.base import Connects
+from robodance.backends.base import Connects, JointState
 from robodance.backends.dynamixel.bus import DxlBus
 from robodance.backends.dynamixel.tables import ModelSpec, Reg, load_model, model_by_number
 from robodance.backends.dynamixel.units import JointUnits
@@ -78,6 +78,18 @@ class ServoBackend(Connects):
         #: The first failure of the last :meth:`stop`, if it could not reach every servo.
         self.stop_error: str | None = None
         self._check_config()
+
+    def _state(self, positions: F64, errors: tuple[str, ...]) -> JointState:
+        """Positions read this tick, with the slow readings (velocity, current, voltage,
+        temperature) of the last slow tick."""
+        return JointState(
+            positions=positions,
+            velocities=self._slow["velocities"],
+            currents=self._slow["currents"],
+            voltages=self._slow["voltages"],
+            temperatures=self._slow["temperatures"],
+            errors=errors,
+        )
 
     def _wrong_protocol(self, robot: RobotConfig) -> str:
         return f"{robot.path}: [bus] protocol {robot.bus.protocol}: this backend speaks Protocol {self.PROTOCOL:.1f}"

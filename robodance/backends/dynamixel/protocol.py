@@ -17,8 +17,9 @@ the ROBOTIS e-Manual, Protocol 2.0 (https://emanual.robotis.com/docs/en/dxl/prot
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Final
+from typing import Final, TypeVar
 
 __all__ = [
     "ALERT",
@@ -31,6 +32,7 @@ __all__ = [
     "Packet",
     "PacketParser",
     "crc16",
+    "describe_flags",
     "fast_sync_read_status",
     "instruction_packet",
     "parse_fast_sync_read",
@@ -98,6 +100,19 @@ _COMM_TEXT: Final = {
 }
 
 
+_Bit = TypeVar("_Bit", bound=int)
+
+
+def describe_flags(value: int, names: Mapping[_Bit, str]) -> str:
+    """The texts of the bits of ``value`` named in ``names``, in their order, then any other bits
+    (``"unknown bits 0x80"``); ``"none"`` for 0."""
+    parts = [text for bit, text in names.items() if value & bit]
+    unknown = value & ~sum(names)
+    if unknown:
+        parts.append(f"unknown bits 0x{unknown:02X}")
+    return ", ".join(parts) or "none"
+
+
 class HardwareError(enum.IntFlag):
     """Bits of Hardware Error Status (70) and Shutdown (63), X-series e-Manual."""
 
@@ -117,11 +132,7 @@ class HardwareError(enum.IntFlag):
             HardwareError.ELECTRICAL_SHOCK: "electrical shock (motor or circuit fault)",
             HardwareError.OVERLOAD: "overload",
         }
-        parts = [text for bit, text in names.items() if value & bit]
-        unknown = value & ~sum(names)
-        if unknown:
-            parts.append(f"unknown bits 0x{unknown:02X}")
-        return ", ".join(parts) or "none"
+        return describe_flags(value, names)
 
 
 def _make_table() -> tuple[int, ...]:

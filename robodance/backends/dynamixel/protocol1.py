@@ -22,6 +22,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Final
 
+from robodance.backends.dynamixel.protocol import describe_flags
+
 __all__ = [
     "BROADCAST_ID",
     "Error1",
@@ -78,10 +80,7 @@ class Error1(enum.IntFlag):
             Error1.OVERLOAD: "overload (the load exceeds the torque limit)",
             Error1.INSTRUCTION: "instruction error (undefined instruction, or ACTION without REG_WRITE)",
         }
-        parts = [text for bit, text in names.items() if value & bit]
-        if value & 0x80:
-            parts.append("unknown bit 0x80")
-        return ", ".join(parts) or "none"
+        return describe_flags(value, names)
 
 
 #: The error bits that are faults of the servo itself (as opposed to a refused instruction).

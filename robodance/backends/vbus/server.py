@@ -32,6 +32,7 @@ from robodance._types import F64
 from robodance.backends.dynamixel.protocol import PacketParser
 from robodance.backends.vbus.engine import Reply, VirtualBus
 from robodance.backends.vbus.faults import FaultPlan
+from robodance.clock import wait_until
 from robodance.errors import OutputError
 from robodance.robot.config import RobotConfig
 
@@ -207,12 +208,7 @@ class VBusServer:
             return self.baud
 
     def _wait_until(self, t: float) -> None:
-        while True:
-            remaining = t - self.now()
-            if remaining <= 0:
-                return
-            if remaining > 0.0005:
-                time.sleep(remaining - 0.0003)
+        wait_until(self.now, t, 0.0005, wake=0.0003)
 
     def _scheduled_faults(self, now: float) -> None:
         armed = self.bus.t_armed
