@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any
+from typing import Any, TypeVar
 
 import pytest
 
@@ -69,6 +69,33 @@ class Keys:
     def kbhit(self) -> bool:
         self._polls += 1
         return self._polls > self._hit_after
+
+
+def _there(goal: int, *present: int) -> bool:
+    """Every servo within the examples' moving threshold of the goal (their loop's exit test)."""
+    return all(abs(goal - p) <= DXL_MOVING_STATUS_THRESHOLD for p in present)
+
+
+Row = TypeVar("Row", bound=tuple[int, ...])
+
+
+def _back_and_forth(keys: Keys, send: Callable[[int], None], read: Callable[[int], Row | None]) -> list[Row]:
+    """The examples' main loop: per key until ESC, ``send`` the next goal (min, max, min, ...), then
+    ``read`` until it returns a row (the servos arrived; None: not yet, or a failed read that the
+    example prints and repeats). The rows, one per move."""
+    out: list[Row] = []
+    goals, index = [DXL_MINIMUM_POSITION_VALUE, DXL_MAXIMUM_POSITION_VALUE], 0
+    while keys.getch() != ESC:
+        send(goals[index])
+        for _ in _polls():
+            row = read(goals[index])
+            if row is not None:
+                break
+        else:
+            raise AssertionError(f"the servos never reached {goals[index]}")
+        out.append(row)
+        index = 1 - index
+    return out
 
 
 def _port(sim: Rdsim) -> Any:
@@ -124,26 +151,20 @@ def ex_broadcast_ping(sim: Rdsim) -> tuple[dict[int, list[int]], int]:
 def ex_read_write(sim: Rdsim, dxl_id: int, keys: Keys) -> list[tuple[int, int]]:
     """Torque on; per key: goal min/max, read Present Position until within the threshold."""
     port, ph = _port(sim), sdk.PacketHandler(2.0)
-    out: list[tuple[int, int]] = []
-    goals, index = [DXL_MINIMUM_POSITION_VALUE, DXL_MAXIMUM_POSITION_VALUE], 0
     result, error = ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, 1)
     assert (result, error) == (sdk.COMM_SUCCESS, 0)
-    while True:
-        if keys.getch() == ESC:
-            break
-        result, error = ph.write4ByteTxRx(port, dxl_id, ADDR_GOAL_POSITION, goals[index])
-        assert (result, error) == (sdk.COMM_SUCCESS, 0)
-        for _ in _polls():
-            present, result, error = ph.read4ByteTxRx(port, dxl_id, ADDR_PRESENT_POSITION)
-            if result != sdk.COMM_SUCCESS:  # the example prints it and reads again
-                continue
-            assert error == 0
-            if not abs(goals[index] - present) > DXL_MOVING_STATUS_THRESHOLD:
-                break
-        else:
-            raise AssertionError(f"never reached {goals[index]} (at {present})")
-        out.append((goals[index], present))
-        index = 1 - index
+
+    def send(goal: int) -> None:
+        assert ph.write4ByteTxRx(port, dxl_id, ADDR_GOAL_POSITION, goal) == (sdk.COMM_SUCCESS, 0)
+
+    def read(goal: int) -> tuple[int, int] | None:
+        present, result, error = ph.read4ByteTxRx(port, dxl_id, ADDR_PRESENT_POSITION)
+        if result != sdk.COMM_SUCCESS:  # the example prints it and reads again
+            return None
+        assert error == 0
+        return (goal, present) if _there(goal, present) else None
+
+    out = _back_and_forth(keys, send, read)
     assert ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, 0) == (sdk.COMM_SUCCESS, 0)
     port.closePort()
     return out
@@ -154,33 +175,25 @@ def _sync_loop(sim: Rdsim, ids: tuple[int, int], keys: Keys, fast: bool) -> list
     port, ph = _port(sim), sdk.PacketHandler(2.0)
     sw = sdk.GroupSyncWrite(port, ph, ADDR_GOAL_POSITION, LEN_GOAL_POSITION)
     sr = sdk.GroupSyncRead(port, ph, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION)
-    out: list[tuple[int, int, int]] = []
-    goals, index = [DXL_MINIMUM_POSITION_VALUE, DXL_MAXIMUM_POSITION_VALUE], 0
     for dxl_id in ids:
         assert ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, 1) == (sdk.COMM_SUCCESS, 0)
         assert sr.addParam(dxl_id)
-    while True:
-        if keys.getch() == ESC:
-            break
+
+    def send(goal: int) -> None:
         for dxl_id in ids:
-            assert sw.addParam(dxl_id, _dword(goals[index]))
+            assert sw.addParam(dxl_id, _dword(goal))
         assert sw.txPacket() == sdk.COMM_SUCCESS
         sw.clearParam()
-        for _ in _polls():
-            if (sr.fastSyncRead() if fast else sr.txRxPacket()) != sdk.COMM_SUCCESS:
-                continue  # printed by the example, which reads again
-            for dxl_id in ids:
-                assert sr.isAvailable(dxl_id, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION)
-            p1, p2 = (sr.getData(i, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION) for i in ids)
-            if not (
-                abs(goals[index] - p1) > DXL_MOVING_STATUS_THRESHOLD
-                or abs(goals[index] - p2) > DXL_MOVING_STATUS_THRESHOLD
-            ):
-                break
-        else:
-            raise AssertionError("the servos never reached the goal")
-        out.append((goals[index], p1, p2))
-        index = 1 - index
+
+    def read(goal: int) -> tuple[int, int, int] | None:
+        if (sr.fastSyncRead() if fast else sr.txRxPacket()) != sdk.COMM_SUCCESS:
+            return None  # printed by the example, which reads again
+        for dxl_id in ids:
+            assert sr.isAvailable(dxl_id, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION)
+        p1, p2 = (sr.getData(i, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION) for i in ids)
+        return (goal, p1, p2) if _there(goal, p1, p2) else None
+
+    out = _back_and_forth(keys, send, read)
     _finish(port, ph, ids, sr)
     return out
 
@@ -190,32 +203,27 @@ def _bulk_loop(sim: Rdsim, ids: tuple[int, int], keys: Keys, fast: bool) -> list
     first servo and the LED of the second, written and read in one packet each."""
     port, ph = _port(sim), sdk.PacketHandler(2.0)
     bw, br = sdk.GroupBulkWrite(port, ph), sdk.GroupBulkRead(port, ph)
-    out: list[tuple[int, int, int]] = []
-    goals, leds, index = [DXL_MINIMUM_POSITION_VALUE, DXL_MAXIMUM_POSITION_VALUE], [0, 1], 0
     dxl1, dxl2 = ids
     _torque(port, ph, ids, 1)
     assert br.addParam(dxl1, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION)
     assert br.addParam(dxl2, ADDR_LED_RED, LEN_LED_RED)
-    while True:
-        if keys.getch() == ESC:
-            break
-        assert bw.addParam(dxl1, ADDR_GOAL_POSITION, LEN_GOAL_POSITION, _dword(goals[index]))
-        assert bw.addParam(dxl2, ADDR_LED_RED, LEN_LED_RED, [leds[index]])
+
+    def send(goal: int) -> None:
+        assert bw.addParam(dxl1, ADDR_GOAL_POSITION, LEN_GOAL_POSITION, _dword(goal))
+        assert bw.addParam(dxl2, ADDR_LED_RED, LEN_LED_RED, [int(goal == DXL_MAXIMUM_POSITION_VALUE)])
         assert bw.txPacket() == sdk.COMM_SUCCESS
         bw.clearParam()
-        for _ in _polls():
-            if (br.fastBulkRead() if fast else br.txRxPacket()) != sdk.COMM_SUCCESS:
-                continue
-            assert br.isAvailable(dxl1, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION)
-            assert br.isAvailable(dxl2, ADDR_LED_RED, LEN_LED_RED)
-            position = br.getData(dxl1, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION)
-            led = br.getData(dxl2, ADDR_LED_RED, LEN_LED_RED)
-            if not abs(goals[index] - position) > DXL_MOVING_STATUS_THRESHOLD:
-                break
-        else:
-            raise AssertionError("the servo never reached the goal")
-        out.append((goals[index], position, led))
-        index = 1 - index
+
+    def read(goal: int) -> tuple[int, int, int] | None:
+        if (br.fastBulkRead() if fast else br.txRxPacket()) != sdk.COMM_SUCCESS:
+            return None
+        assert br.isAvailable(dxl1, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION)
+        assert br.isAvailable(dxl2, ADDR_LED_RED, LEN_LED_RED)
+        position = br.getData(dxl1, ADDR_PRESENT_POSITION, LEN_PRESENT_POSITION)
+        led = br.getData(dxl2, ADDR_LED_RED, LEN_LED_RED)
+        return (goal, position, led) if _there(goal, position) else None
+
+    out = _back_and_forth(keys, send, read)
     _finish(port, ph, ids, br)
     return out
 
@@ -226,8 +234,6 @@ def ex_indirect_address(sim: Rdsim, dxl_id: int, keys: Keys) -> list[tuple[int, 
     port, ph = _port(sim), sdk.PacketHandler(2.0)
     sw = sdk.GroupSyncWrite(port, ph, 224, LEN_GOAL_POSITION + LEN_LED_RED)
     sr = sdk.GroupSyncRead(port, ph, 229, LEN_MOVING + LEN_PRESENT_POSITION)
-    out: list[tuple[int, int, int, int]] = []
-    goals, leds, index = [DXL_MINIMUM_POSITION_VALUE, DXL_MAXIMUM_POSITION_VALUE], [0, 1], 0
     assert ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, 0) == (sdk.COMM_SUCCESS, 0)
     names = [ADDR_GOAL_POSITION + k for k in range(4)] + [ADDR_LED_RED]
     names += [ADDR_MOVING] + [ADDR_PRESENT_POSITION + k for k in range(4)]
@@ -235,27 +241,26 @@ def ex_indirect_address(sim: Rdsim, dxl_id: int, keys: Keys) -> list[tuple[int, 
         assert ph.write2ByteTxRx(port, dxl_id, 168 + 2 * k, addr) == (sdk.COMM_SUCCESS, 0)
     assert sr.addParam(dxl_id)
     assert ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, 1) == (sdk.COMM_SUCCESS, 0)
-    while True:
-        if keys.getch() == ESC:
-            break
-        assert sw.addParam(dxl_id, [*_dword(goals[index]), leds[index]])
+
+    def send(goal: int) -> None:
+        assert sw.addParam(dxl_id, [*_dword(goal), int(goal == DXL_MAXIMUM_POSITION_VALUE)])  # LED on at max
         assert sw.txPacket() == sdk.COMM_SUCCESS
         sw.clearParam()
-        for _ in _polls():
-            if sr.txRxPacket() != sdk.COMM_SUCCESS:
-                continue
-            assert sr.isAvailable(dxl_id, 229, LEN_MOVING)
-            assert sr.isAvailable(dxl_id, 230, LEN_PRESENT_POSITION)
-            moving = sr.getData(dxl_id, 229, LEN_MOVING)
-            position = sr.getData(dxl_id, 230, LEN_PRESENT_POSITION)
-            if not (abs(goals[index] - position) > DXL_MOVING_STATUS_THRESHOLD or moving == 1):
-                break
-        else:
-            raise AssertionError("the servo never stopped at the goal")
+
+    def read(goal: int) -> tuple[int, int, int, int] | None:
+        if sr.txRxPacket() != sdk.COMM_SUCCESS:
+            return None
+        assert sr.isAvailable(dxl_id, 229, LEN_MOVING)
+        assert sr.isAvailable(dxl_id, 230, LEN_PRESENT_POSITION)
+        moving = sr.getData(dxl_id, 229, LEN_MOVING)
+        position = sr.getData(dxl_id, 230, LEN_PRESENT_POSITION)
+        if moving == 1 or not _there(goal, position):
+            return None
         led, result, error = ph.read1ByteTxRx(port, dxl_id, ADDR_LED_RED)
         assert (result, error) == (sdk.COMM_SUCCESS, 0)
-        out.append((goals[index], position, moving, led))
-        index = 1 - index
+        return (goal, position, moving, led)
+
+    out = _back_and_forth(keys, send, read)
     _finish(port, ph, [dxl_id], sr)
     return out
 
@@ -337,30 +342,22 @@ def ex_multi_port(sims: tuple[Rdsim, Rdsim], ids: tuple[int, int], keys: Keys) -
     """Two ports, one servo on each, moved together."""
     ph = sdk.PacketHandler(2.0)
     ports = (_port(sims[0]), _port(sims[1]))
-    out: list[tuple[int, int, int]] = []
-    goals, index = [DXL_MINIMUM_POSITION_VALUE, DXL_MAXIMUM_POSITION_VALUE], 0
     for port, dxl_id in zip(ports, ids, strict=True):
         assert ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, 1) == (sdk.COMM_SUCCESS, 0)
-    while True:
-        if keys.getch() == ESC:
-            break
+
+    def send(goal: int) -> None:
         for port, dxl_id in zip(ports, ids, strict=True):
-            assert ph.write4ByteTxRx(port, dxl_id, ADDR_GOAL_POSITION, goals[index]) == (sdk.COMM_SUCCESS, 0)
-        for _ in _polls():
-            p1, r1, e1 = ph.read4ByteTxRx(ports[0], ids[0], ADDR_PRESENT_POSITION)
-            p2, r2, e2 = ph.read4ByteTxRx(ports[1], ids[1], ADDR_PRESENT_POSITION)
-            if (r1, r2) != (sdk.COMM_SUCCESS, sdk.COMM_SUCCESS):
-                continue
-            assert (e1, e2) == (0, 0)
-            if not (
-                abs(goals[index] - p1) > DXL_MOVING_STATUS_THRESHOLD
-                or abs(goals[index] - p2) > DXL_MOVING_STATUS_THRESHOLD
-            ):
-                break
-        else:
-            raise AssertionError("the servos never reached the goal")
-        out.append((goals[index], p1, p2))
-        index = 1 - index
+            assert ph.write4ByteTxRx(port, dxl_id, ADDR_GOAL_POSITION, goal) == (sdk.COMM_SUCCESS, 0)
+
+    def read(goal: int) -> tuple[int, int, int] | None:
+        p1, r1, e1 = ph.read4ByteTxRx(ports[0], ids[0], ADDR_PRESENT_POSITION)
+        p2, r2, e2 = ph.read4ByteTxRx(ports[1], ids[1], ADDR_PRESENT_POSITION)
+        if (r1, r2) != (sdk.COMM_SUCCESS, sdk.COMM_SUCCESS):
+            return None
+        assert (e1, e2) == (0, 0)
+        return (goal, p1, p2) if _there(goal, p1, p2) else None
+
+    out = _back_and_forth(keys, send, read)
     for port, dxl_id in zip(ports, ids, strict=True):
         assert ph.write1ByteTxRx(port, dxl_id, ADDR_TORQUE_ENABLE, 0) == (sdk.COMM_SUCCESS, 0)
         port.closePort()
