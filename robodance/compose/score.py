@@ -13,6 +13,7 @@ The schema is documented in ``docs/formats.md`` (section "Scores"); the worked e
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from collections.abc import Mapping
@@ -521,6 +522,23 @@ def load_score(path: PathLike) -> Score:
 # -- writing ----------------------------------------------------------------------------------
 
 
+def _changed(
+    part: object, *, skip: tuple[str, ...] = (), keys: dict[str, str] | None = None
+) -> dict[str, Any]:
+    """The fields of a part (a dataclass) that differ from their defaults (required fields always),
+    in field order, under their score keys (``keys`` renames), as TOML values (paths as text,
+    tuples as lists)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(part):  # type: ignore[arg-type]
+        value = getattr(part, f.name)
+        if f.name in skip or (f.default is not dataclasses.MISSING and value == f.default):
+            continue
+        out[(keys or {}).get(f.name, f.name)] = (
+            str(value) if isinstance(value, Path) else list(value) if isinstance(value, tuple) else value
+        )
+    return out
+
+
 def score_to_doc(score: Score) -> dict[str, Any]:
     """The score as a TOML-ready document (what :func:`parse_score` reads back to an equal
     :class:`Score`): defaults are left out, lengths are written as ``beats`` or ``seconds``."""
@@ -539,41 +557,11 @@ def score_to_doc(score: Score) -> dict[str, Any]:
         t: dict[str, Any] = {"name": s.name}
         part = s.part
         if isinstance(part, AdavuPart):
-            t["adavu"] = part.adavu
-            fields: tuple[tuple[str, object], ...] = (
-                ("variant", 0),
-                ("laya", 1),
-                ("side", "both"),
-                ("mirror", False),
-                ("amplitude", 1.0),
-            )
-            for key, default in fields:
-                if getattr(part, key) != default:
-                    t[key] = getattr(part, key)
+            t.update(_changed(part))
         elif isinstance(part, GeneratePart):
-            g: dict[str, Any] = {"seed": part.seed}
-            if part.model is not None:
-                g["model"] = str(part.model)
-            if part.temperature != 1.0:
-                g["temperature"] = part.temperature
-            if part.end is not None:
-                g["end"] = part.end
-            if part.candidates != 8:
-                g["candidates"] = part.candidates
-            if part.hold:
-                g["hold"] = list(part.hold)
-            t["generate"] = g
+            t["generate"] = {"seed": part.seed, **_changed(part, skip=("seed",))}
         elif isinstance(part, ClipPart):
-            c: dict[str, Any] = {"file": str(part.file)}
-            if part.start is not None:
-                c["from"] = part.start
-            if part.stop is not None:
-                c["to"] = part.stop
-            if part.speed != 1.0:
-                c["speed"] = part.speed
-            if part.mirror:
-                c["mirror"] = True
-            t["clip"] = c
+            t["clip"] = _changed(part, keys={"start": "from", "stop": "to"})
         elif s.kind == "pose":
             t["pose"] = part.pose
         else:
