@@ -120,8 +120,8 @@ def run(args: argparse.Namespace) -> int:
     rep, st = res.report, res.stats
     where = f"on {robot.name} at {args.port}" if args.port else f"on {robot.name} in simulation"
     print(f"danced {rep.dance_time:.1f} s live {where} ({rep.stop_reason}); {st.chunks} windows checked, "
-          f"{st.rejected} resampled, {st.recoveries} recoveries, {st.slowed_ticks} ticks slowed, "
-          f"{st.unchecked_samples} unchecked; look-ahead margin min {st.min_margin:.2f} s; "
+          f"{st.rejected} resampled, {st.recoveries} recoveries, {st.slowed_ticks} ticks slowed "
+          f"({st.timing_checks} slowed timings checked), {st.unchecked_samples + st.unchecked_timing} unchecked; look-ahead margin min {st.min_margin:.2f} s; "
           f"tracking RMS {np.degrees(float(rep.tracking_rms.max(initial=0.0))):.1f}° (worst joint)")  # fmt: skip
     for path in res.recorded:
         print(f"wrote {path}")

@@ -16,7 +16,11 @@ are ever sampled. The work is done in chunks of a few frames, each starting from
   changes the robot's commands a fraction of a second later while nothing unchecked plays;
 * if making frames falls behind (a slow host), the playhead slows down as the checked margin
   shrinks below :data:`SLOW_MARGIN` (down to :data:`MIN_RATE` of real time) instead of running
-  out; the rate and the margin of every tick are in the telemetry series.
+  out. It slows down frame by frame: each segment between two frames gets its play duration
+  before the playhead reaches it, and a duration other than the dance's own is taken only once
+  the timeline it makes (the frames at their play times, as the loop plays them and as the
+  recording writes them) passes the same checks (:meth:`LiveSource._plan_next`); the rate and
+  the margin of every tick are in the telemetry series.
 
 When the dance should end (``seconds`` reached, or :meth:`finish`), a last recovery chunk brings
 the robot home to rest and :attr:`duration` becomes finite, so the play loop ends there and its
@@ -42,6 +46,7 @@ from robodance.live.control import Controls, Settings
 from robodance.live.retarget import CausalRetargeter, StreamTracker, TrackerState
 from robodance.robot.choreo import Choreography
 from robodance.robot.config import RobotConfig
+from robodance.robot.feasibility import CONTEXT, WindowChecker
 from robodance.telemetry import Telemetry
 
 __all__ = [
@@ -53,7 +58,6 @@ __all__ = [
     "LiveStats",
     "PoseFeed",
     "SteadyBeat",
-    "WindowChecker",
 ]
 
 log = logging.getLogger(__name__)
@@ -68,10 +72,10 @@ KEEP: Final[float] = 0.1
 #: Below this checked margin, s, the playhead slows down ...
 SLOW_MARGIN: Final[float] = 0.8
 #: ... to at most this fraction of real time at no margin.
-MIN_RATE: Final[float] = 0.1
-#: Slowest the playhead's rate may fall when the margin shrinks, 1/s (from 1 to MIN_RATE in
-#: under SLOW_MARGIN s of play).
-_MIN_SLEW: Final[float] = 1.2
+MIN_RATE: Final[float] = 0.05
+#: Rate changes tried for a segment, as fractions of the step from the last rate to the wished one
+#: (the first whose timeline passes the checks is taken; 0: the last rate kept).
+_RATE_STEPS: Final[tuple[float, ...]] = (1.0, 0.5, 0.25, 0.125, 0.0)
 #: Failed checks of a chunk before it is replaced by a recovery motion home.
 RETRIES: Final[int] = 2
 #: Temperature factor of each retry.
@@ -80,8 +84,6 @@ _RETRY_TEMPERATURE: Final[tuple[float, ...]] = (0.7, 0.5)
 _BUDGET: Final[float] = 0.004
 #: Committed frames kept behind the playhead when nothing is recorded.
 _KEEP_BEHIND: Final[int] = 8
-#: Frames of context before a chunk in its check (the accelerations and torques at the join).
-_CONTEXT: Final[int] = 3
 #: Longest recovery motion, s (a robot that is not home and at rest by then stops where it is).
 _RECOVERY_SECONDS: Final[float] = 6.0
 
@@ -133,40 +135,6 @@ class SteadyBeat:
         return self.bpm
 
 
-class WindowChecker:
-    """The feasibility checks of :func:`~robodance.robot.feasibility.check_feasibility` on a window
-    of frames, the robot's MuJoCo model loaded once (a window is a few frames)."""
-
-    def __init__(self, robot: RobotConfig) -> None:
-        from robodance.robot.feasibility import CHECKS, _load_dynamics
-
-        self.robot = robot
-        self.checks = CHECKS
-        self.dyn, self.skipped = _load_dynamics(robot, CHECKS)
-
-    def violations(self, t: F64, q: F64, first: int) -> list[Any]:
-        """Violations at frames ``>= first`` of the window ``q`` (N, J) at times ``t`` (N,).
-
-        The same limits and tolerances as the checker; a window with nothing near a limit is
-        passed on vectorised tests, and only a window that fails one is described by the
-        checker's own functions (which also decide)."""
-        from robodance.robot.feasibility import _dynamic, _kinematic
-
-        r = self.robot
-        kin = bool(np.any(q < r.lower - 2e-6) or np.any(q > r.upper + 2e-6))
-        if not kin and len(t) > 1:
-            dt = np.diff(t)[:, None]
-            v = np.diff(q, axis=0) / dt
-            kin = bool(np.any(np.abs(v) > r.max_speed * (1 + 1e-4)))
-            if not kin and len(v) > 1:
-                a = np.diff(v, axis=0) / ((dt[1:] + dt[:-1]) / 2.0)
-                kin = bool(np.any(np.abs(a) > r.max_accel * (1 + 1e-4)))
-        found = _kinematic(t, q, r, self.checks) if kin else []
-        if self.dyn is not None and len(t) > 1:
-            found += _dynamic(self.dyn, t, q, r, self.checks)
-        return [v for v in found if v.frame >= first]
-
-
 @dataclass
 class LiveStats:
     """What the live source did, for telemetry, the panel and the bench."""
@@ -178,6 +146,8 @@ class LiveStats:
     replans: int = 0  # steering commands that re-planned the look-ahead
     slowed_ticks: int = 0  # ticks played below real time (generation behind)
     unchecked_samples: int = 0  # samples beyond the checked frames (must stay 0)
+    unchecked_timing: int = 0  # segments timed without a passing check (must stay 0)
+    timing_checks: int = 0  # slowed timelines checked (a segment's play duration not the dance's)
     min_margin: float = math.inf
     worst_load: float = 0.0  # largest |torque| / max_torque seen in a check
     violations: list[str] = field(default_factory=list)  # first few rejected-window reasons
@@ -226,10 +196,17 @@ class LiveSource:
         self.fps = float(feed.fps)
         self.dt = 1.0 / self.fps
         self.checker = WindowChecker(robot)
+        # The timeline is planned in the play loop's thread, the frames in the worker's: each
+        # its own MuJoCo data.
+        self.timing = WindowChecker(robot)
         self.stats = LiveStats()
         self.home = np.clip(robot.home, robot.lower, robot.upper)
         self.tracker = StreamTracker(retargeter.rm, self.fps, retargeter.opts, self.home)
         self._frames: list[F64] = [self.tracker.state.q.copy()]  # frame 0: home, at rest
+        # Play time of each frame from self._base on, as far as the timeline is planned (frame
+        # k + 1 is reached self._times[k + 1] - self._times[k] s after frame k).
+        self._times: list[float] = [0.0]
+        self._durs: list[float] = []  # the planned segments' play durations, s (self.dt: the dance's)
         self._poses: list[F64] = []
         self._base = 0  # absolute index of self._frames[0]
         self._chunks: list[_Chunk] = []
@@ -241,15 +218,14 @@ class LiveSource:
         self._t_prev = 0.0
         self._tau = 0.0  # dance time at the playhead
         self._tau_max = 0.0
-        self._rate = 1.0
-        self._warp: list[tuple[float, float, float]] = [(0.0, 0.0, 1.0)]  # (play t, dance tau, rate)
-        self._fin_t: float | None = None
+        self._rate = 1.0  # the playhead's rate in the segment it is in
+        self._slowed = False  # some segment was timed slower than the dance
         self._fin_duration = math.inf
         self._load = 0.0
         self._lock = threading.RLock()
         self._wake = threading.Event()
         self._stop_worker = threading.Event()
-        self._worker: threading.Thread | None = None
+        self._worker: threading.Thread | None = None  # who makes frames, when not sample() itself
         self._fill(self.lookahead, budget=math.inf)
 
     # -- DanceSource -----------------------------------------------------------------------------
@@ -285,96 +261,176 @@ class LiveSource:
 
     def _sample(self, t: float) -> F64:
         step = max(0.0, float(t) - self._t_prev)
-        self._t_prev = max(self._t_prev, float(t))
-        tau = self._tau + self._rate * step
-        self._tau = tau
+        self._t_prev = t = max(self._t_prev, float(t))
         if self._worker is None:
             if self.controls.version != self._version:
                 self._replan()
-            self._fill(tau + self.lookahead, budget=_BUDGET, playhead=tau)
+            self._fill(self._tau + step + self.lookahead, budget=_BUDGET, playhead=self._tau)
+        self._plan(t)
+        tau = self._tau_at(t)
+        self._tau = tau
         end = self.checked_until
         if tau > end + 1e-9:
-            self.stats.unchecked_samples += 1  # cannot happen while the margin rule holds; counted
+            self.stats.unchecked_samples += 1  # cannot happen while the plan holds; counted
             tau = self._tau = end
         self._tau_max = max(self._tau_max, tau)
         margin = end - tau
         self.stats.min_margin = (
             min(self.stats.min_margin, margin) if self._end is None else self.stats.min_margin
         )
-        wish = 1.0 if self._end is not None else min(1.0, max(MIN_RATE, margin / SLOW_MARGIN))
-        rate = self._slew(tau, wish, step)
-        if rate != self._rate:
-            self._warp.append((self._t_prev, tau, rate))
-            self._rate = rate
-        if rate < 1.0:
+        if self._rate < 1.0:
             self.stats.slowed_ticks += 1
-        if self._end is not None and self._fin_t is None:
-            # From here on at real time: the end is reached (end - tau) s of play later.
-            self._fin_t = self._t_prev
-            self._fin_duration = self._t_prev + (self._end * self.dt - tau)
-        self._series(t, tau, margin, rate)
+        self._series(t, tau, margin, self._rate)
         if self._worker is None:
             self._trim(tau)
         return self._at(tau)
 
-    def _slew(self, tau: float, wish: float, step: float) -> float:
-        """The playhead's rate moved toward ``wish`` no faster than the dance allows: a rate r
-        changing at r' plays accelerations ``r²·a + r'·v``, so r' is bounded by what the joints'
-        acceleration limits leave at the playhead's speed and acceleration. Falling short of
-        frames entirely (the margin at 0) holds the last checked frame instead (counted)."""
-        if wish == self._rate or step <= 0:
-            return self._rate
-        k = int(tau / self.dt) - self._base
-        if 1 <= k < len(self._frames) - 1:
-            q0, q1, q2 = self._frames[k - 1], self._frames[k], self._frames[k + 1]
-            v = np.abs(q2 - q0) / (2 * self.dt)
-            a = np.abs(q2 - 2 * q1 + q0) / self.dt**2
-            room = 0.97 * self.robot_config.max_accel - self._rate**2 * a
-            fast = v > 1e-6
-            dr = float(np.min(np.maximum(room[fast], 0.0) / v[fast], initial=np.inf))
-        else:
-            dr = np.inf
-        dr = min(dr, 10.0)  # 1/s: from full speed to a stop in no less than 0.1 s even when still
-        if wish < self._rate:
-            # Never so slow to slow down that the checked frames run out: running out holds the
-            # last frame, a far harder stop than the r'·v this adds to the planned accelerations.
-            dr = max(dr, _MIN_SLEW)
-        return float(np.clip(wish, self._rate - dr * step, self._rate + dr * step))
+    # -- the timeline: when each frame is played ---------------------------------------------------
+    def _planned_until(self) -> float:
+        """Play time up to which the timeline is planned and checked: the segments before the
+        last planned frame's predecessor (the torque of the last planned segment needs the next
+        one's duration), or the end of the dance once it is planned to its last frame."""
+        last = self._base + len(self._times) - 1
+        if self._end is not None and last >= self._end:
+            return self._times[-1]
+        return self._times[-2] if len(self._times) >= 2 else self._times[0]
 
-    # -- making frames in a thread of its own (real time) ----------------------------------------
+    def _plan(self, t: float) -> None:
+        """Plan the timeline until it covers the segment after the one ``t`` falls in. If the
+        checked frames ran out (they cannot while the rate follows the margin), the playhead
+        holds at the last planned frame: counted, and the frames after it move later."""
+        while True:
+            n = len(self._times)
+            j = int(np.searchsorted(self._times, t, side="right")) - 1
+            if j + 2 < n or (self._end is not None and self._base + n - 1 >= self._end):
+                break
+            if not self._plan_next():
+                break
+        if t > self._planned_until() + 1e-9:
+            self.stats.unchecked_samples += 1
+            # Held: the playhead waits at the last safe frame until the timeline goes on.
+            k = len(self._times) - 2 if len(self._times) >= 2 else 0
+            shift = t - self._times[k]
+            for i in range(k, len(self._times)):
+                self._times[i] += shift
+            if k >= 1:
+                self._durs[k - 1] += shift
+            self._slowed = True
+
+    def _tau_at(self, t: float) -> float:
+        """Dance time at play time ``t`` on the planned timeline (held at its safe end)."""
+        times = self._times
+        t = min(t, self._planned_until())
+        j = int(np.searchsorted(times, t, side="right")) - 1
+        if j >= len(times) - 1:
+            self._rate = self.dt / self._durs[-1] if self._durs else 1.0
+            return (self._base + len(times) - 1) * self.dt
+        d = self._durs[j]
+        self._rate = self.dt / d
+        return (self._base + j + (t - times[j]) / d) * self.dt
+
+    def _plan_next(self) -> bool:
+        """Time the next segment (from the last planned frame to the next committed one): the
+        rate the margin wishes for, moved toward from the last one in :data:`_RATE_STEPS` until
+        the timeline passes the checks. A timeline made of the dance's own durations around the
+        new segment is the one the frames were checked on; any other is checked here, as played
+        (the frames at their play times): limits, speed, acceleration, torque, clearance. False
+        when there is no committed frame to time yet."""
+        times, frames = self._times, self._frames
+        p = len(times) - 1  # index of the last planned frame
+        if p + 1 >= len(frames):
+            return False
+        final = self._end is not None and self._base + p + 1 >= self._end
+        prev = self._durs[max(0, p - 2) : p]
+        r_prev = self.dt / prev[-1] if prev else 1.0
+        if self._end is not None:
+            wish = 1.0
+        else:
+            # the margin the playhead can use: a frame is timed once the one after it is checked
+            usable = self.checked_until - self.dt - self._tau
+            wish = min(1.0, max(MIN_RATE, usable / SLOW_MARGIN))
+        tried: list[float] = []
+        for f in _RATE_STEPS if wish != r_prev else (0.0,):
+            r = r_prev + f * (wish - r_prev)
+            r = 1.0 if abs(r - 1.0) < 1e-9 else r
+            if r in tried:
+                continue
+            tried.append(r)
+            d = self.dt if r == 1.0 else self.dt / r
+            if all(x == self.dt for x in prev) and d == self.dt:
+                break  # the dance's own timing around the segment: checked with the frames
+            self.stats.timing_checks += 1
+            c0 = max(0, p - CONTEXT)
+            before = (np.array(times[c0:p]), np.array(frames[c0:p]))
+            tw = np.array([times[p], times[p] + d])
+            bad = self.timing.check(tw, np.array(frames[p : p + 2]), before, open_end=not final)
+            if not bad:
+                break
+            log.debug("live: rate %.3f at %.2f s refused: %s", r, times[p], bad[0].describe())
+        else:
+            # Not even the last rate kept passes (a torque between two rates): counted, and said.
+            self.stats.unchecked_timing += 1
+            log.warning("live: no checked timing for the segment at %.2f s; the last rate is kept", times[p])
+            r = r_prev
+            d = self.dt if r == 1.0 else self.dt / r
+        if d != self.dt:
+            self._slowed = True
+        self._durs.append(d)
+        times.append(times[p] + d)
+        if final:
+            self._fin_duration = times[-1]
+        return True
+
+    # -- making frames beside the play loop (real time) -------------------------------------------
     @contextlib.contextmanager
     def running(self) -> Iterator[LiveSource]:
         """Make frames in a worker thread while the dance plays (for a real-time backend): the
         play loop's :meth:`sample` then only reads committed frames, so a slow chunk (a branch
         change refines a few IK candidates) never delays a control tick; the worker keeps the
         look-ahead full and the playhead slows down if it cannot."""
-        self._stop_worker.clear()
         old = sys.getswitchinterval()
         sys.setswitchinterval(0.001)  # the play loop gets the interpreter back within 1 ms
-        self._worker = threading.Thread(target=self._work, name="live-frames", daemon=True)
-        self._worker.start()
+        with self.detached():
+            self._stop_worker.clear()
+            worker = threading.Thread(target=self._work, name="live-frames", daemon=True)
+            worker.start()
+            try:
+                yield self
+            finally:
+                self._stop_worker.set()
+                self._wake.set()
+                worker.join(timeout=10.0)
+                sys.setswitchinterval(old)
+
+    @contextlib.contextmanager
+    def detached(self) -> Iterator[LiveSource]:
+        """:meth:`sample` only reads committed frames (and plans the timeline over them) while
+        someone else makes them by calling :meth:`work`: the worker thread of :meth:`running`,
+        or a test standing in for a slow one."""
+        self._worker = threading.current_thread()
         try:
             yield self
         finally:
-            self._stop_worker.set()
-            self._wake.set()
-            self._worker.join(timeout=10.0)
             self._worker = None
-            sys.setswitchinterval(old)
+
+    def work(self) -> bool:
+        """One step of making frames beside the play loop: follow steering, forget what is far
+        behind, and make one chunk if the look-ahead is short. False when nothing was needed."""
+        with self._lock:
+            if self.controls.version != self._version:
+                self._replan()
+            self._trim(self._tau)
+            need = self._end is None and self.checked_until < self._tau + self.lookahead
+        if need:
+            self._chunk()
+        return need
 
     def _work(self) -> None:
         try:
             while not self._stop_worker.is_set():
-                with self._lock:
-                    if self.controls.version != self._version:
-                        self._replan()
-                    self._trim(self._tau)
-                    need = self._end is None and self.checked_until < self._tau + self.lookahead
-                if not need:
+                if not self.work():
                     self._wake.wait(0.01)
                     self._wake.clear()
-                    continue
-                self._chunk()
         except Exception as e:  # the play loop runs out of frames and ends: say why
             log.error("live: making frames failed (%s: %s); the dance ends after the checked frames",
                       type(e).__name__, e)  # fmt: skip
@@ -405,6 +461,8 @@ class LiveSource:
         self._chunks = self._chunks[: self._chunks.index(first)]
         self._restore(first)
         del self._frames[first.start - self._base + 1 :]
+        del self._times[len(self._frames) :]  # (none: the timeline is planned less than KEEP ahead)
+        del self._durs[len(self._frames) - 1 :]
         if self.record:
             del self._poses[first.start :]
         self._recovering = 0
@@ -481,36 +539,20 @@ class LiveSource:
             q[i] = self.tracker.step(target)
         return q, poses
 
-    def _window(self, start: int, q: F64) -> tuple[F64, F64, int]:
-        ctx = min(_CONTEXT, start - self._base + 1)
-        prev = np.array(self._frames[len(self._frames) - ctx :])
-        w = np.asarray(np.vstack([prev, q]), dtype=np.float64)
-        t = np.asarray((start - ctx + 1 + np.arange(len(w))) * self.dt, dtype=np.float64)
-        return t, w, ctx
-
     def _check(self, start: int, q: F64, *, final: bool = False) -> list[Any]:
-        """The chunk's violations, with :data:`_CONTEXT` committed frames before it. The torque
-        of the window's last segment uses the acceleration held at its end (the next chunk is
-        not made yet): it is checked again, for real, as the next chunk's context, and until then
-        that frame does not count as checked (:attr:`checked_until`). A ``final`` chunk ends at
-        rest, so its end is exact."""
-        t, w, ctx = self._window(start, q)
-        bad = self.checker.violations(t, w, 1 if ctx >= 2 else 0)
-        if not final:
-            edge = len(w) - 2
-            bad = [v for v in bad if not (v.kind == "torque" and v.frame >= edge)]
-        self._note_load(t, w)
+        """The chunk's violations on the dance's own timing, given the committed frames before it
+        (:meth:`WindowChecker.check`). The torque of the chunk's last segment needs the next
+        frame's acceleration: it is checked as the next chunk's context, and until then the last
+        committed frame does not count as checked (:attr:`checked_until`). A ``final`` chunk
+        ends at rest, so its end is exact."""
+        ctx = min(CONTEXT, start - self._base + 1)
+        before_q = np.array(self._frames[len(self._frames) - ctx :])
+        before_t = np.asarray((start - ctx + 1 + np.arange(ctx)) * self.dt, dtype=np.float64)
+        t = np.asarray((start + 1 + np.arange(len(q))) * self.dt, dtype=np.float64)
+        bad = self.checker.check(t, q, (before_t, before_q), open_end=not final)
+        self._load = self.checker.load(np.concatenate([before_t, t]), np.vstack([before_q, q]))
+        self.stats.worst_load = max(self.stats.worst_load, self._load)
         return bad
-
-    def _note_load(self, t: F64, w: F64) -> None:
-        dyn = self.checker.dyn
-        if dyn is None or len(t) < 3:
-            return
-        _, qs, vs, as_ = dyn.samples(t, w, self.robot_config.control_rate)
-        tau = dyn.torques(qs[-4:], vs[-4:], as_[-4:])
-        load = float(np.max(np.abs(tau) / self.robot_config.max_torque, initial=0.0))
-        self._load = load
-        self.stats.worst_load = max(self.stats.worst_load, load)
 
     def _commit(self, snap: _Chunk, q: F64, poses: F64 | None) -> None:
         with self._lock:
@@ -586,6 +628,8 @@ class LiveSource:
         behind = int(tau / self.dt) - self._base - _KEEP_BEHIND
         if behind > 64:
             del self._frames[:behind]
+            del self._times[:behind]
+            del self._durs[:behind]
             self._base += behind
             self._chunks = [c for c in self._chunks if c.start >= self._base]
 
@@ -608,12 +652,12 @@ class LiveSource:
         """
         if not self.record:
             raise ValueError("this live source was not asked to record")
-        last = min(len(self._frames) - 1, math.ceil(self._tau_max / self.dt - 1e-9))
+        last = min(len(self._times) - 1, math.ceil(self._tau_max / self.dt - 1e-9))
         last = max(last, 1)
         q = np.array(self._frames[: last + 1])
         times: F64 | None = None
-        if any(r < 1.0 for _, _, r in self._warp):
-            times = self._play_times(np.asarray(np.arange(last + 1) * self.dt, dtype=np.float64))
+        if self._slowed:  # the frames at the play times they were danced at (the checked timeline)
+            times = np.asarray(self._times[: last + 1], dtype=np.float64)
         meta = {"live": {"chunks": self.stats.chunks, "rejected": self.stats.rejected,
                          "recoveries": self.stats.recoveries, "replans": self.stats.replans,
                          "slowed_ticks": self.stats.slowed_ticks}}  # fmt: skip
@@ -625,14 +669,3 @@ class LiveSource:
         frame k + 1 of the recording follows pose k (frame 0 is the start pose)."""
         n = max(1, min(len(self._frames) - 1, math.ceil(self._tau_max / self.dt - 1e-9)))
         return np.array(self._poses[:n]) if self._poses else np.zeros((0, 18, 3))
-
-    def _play_times(self, taus: F64) -> F64:
-        """Play time at which the playhead reached each dance time (inverse of the warp)."""
-        out = np.empty_like(taus)
-        segs = self._warp
-        for i, tau in enumerate(taus):
-            k = max(j for j, s in enumerate(segs) if s[1] <= tau + 1e-12)
-            t0, tau0, r = segs[k]
-            out[i] = t0 + (tau - tau0) / r
-        fixed = np.maximum.accumulate(out)
-        return np.asarray(fixed + 1e-6 * (np.diff(fixed, prepend=-1.0) <= 0))

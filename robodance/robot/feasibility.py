@@ -35,7 +35,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
@@ -56,8 +56,10 @@ if TYPE_CHECKING:
 __all__ = [
     "CHECKS",
     "COLLISION_TOLERANCE",
+    "CONTEXT",
     "FeasibilityReport",
     "Violation",
+    "WindowChecker",
     "check_feasibility",
     "fix_choreography",
 ]
@@ -234,8 +236,17 @@ def _derivatives(t: F64, q: F64) -> tuple[F64, F64]:
 
 def _kinematic(t: F64, q: F64, robot: RobotConfig, checks: Sequence[str]) -> list[Violation]:
     out: list[Violation] = []
-    frames = np.arange(len(t), dtype=np.int64)
     v, a = _derivatives(t, q)
+    # Most windows are nowhere near a limit: one vectorised test each, then only a window that
+    # fails one is described joint by joint.
+    over = "limits" in checks and bool(
+        np.any(q < robot.lower - _POS_TOL) or np.any(q > robot.upper + _POS_TOL)
+    )
+    over = over or ("speed" in checks and bool(np.any(np.abs(v) > robot.max_speed * (1 + _REL_TOL))))
+    over = over or ("accel" in checks and bool(np.any(np.abs(a) > robot.max_accel * (1 + _REL_TOL))))
+    if not over:
+        return out
+    frames = np.arange(len(t), dtype=np.int64)
     for i, j in enumerate(robot.joints):
         if "limits" in checks:
             lo, hi = q[:, i] < j.min - _POS_TOL, q[:, i] > j.max + _POS_TOL
@@ -278,10 +289,14 @@ class _Dynamics:
         return cls(rm, rm.model, mujoco.MjData(rm.model), phys.friction)
 
     def samples(self, t: F64, q: F64, rate: float) -> tuple[F64, F64, F64, F64]:
-        """Control-rate samples of the trajectory: times (K,), q, v, a (K, J), as played."""
-        step = 1.0 / rate
-        grid = np.arange(t[0], t[-1], step) if t[-1] > t[0] else np.zeros(0)
-        ts = np.union1d(grid, t)
+        """Samples of the trajectory as played: times (K,), q, v, a (K, J). Each segment between
+        two frames is sampled at ``ceil(Δt·rate)`` equal steps from its first frame (at least the
+        control rate), and the last frame ends the samples; q is linear between frames, v and a
+        are the per-frame finite differences (below) interpolated to the same instants.
+
+        A segment's samples depend only on its own duration and the frames around it, not on
+        where the dance started: a window of frames checked alone (:class:`WindowChecker`) is
+        sampled exactly as the whole dance is."""
         v_seg, a_int = _derivatives(t, q)
         # Per-frame speed: the mean of the two segments around the frame (one-sided at the ends);
         # per-frame acceleration: the second difference, held at the end frames.
@@ -289,11 +304,19 @@ class _Dynamics:
         if len(v_seg):
             v_fr = np.vstack([v_seg[:1], (v_seg[1:] + v_seg[:-1]) / 2.0, v_seg[-1:]])
         a_fr = np.vstack([a_int[:1], a_int, a_int[-1:]]) if len(a_int) else np.zeros_like(q)
+        if len(t) < 2:
+            return np.asarray(t, dtype=np.float64), q.copy(), v_fr, a_fr
+        dt = np.diff(t)
+        n = np.maximum(1, np.ceil(dt * rate - 1e-9)).astype(np.int64)
+        seg = np.append(np.repeat(np.arange(len(dt)), n), len(dt) - 1)
+        frac = np.append((np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n), 1.0)
+        ts = t[seg] + frac * dt[seg]
+        f = frac[:, None]
 
         def interp(x: F64) -> F64:
-            return np.stack([np.interp(ts, t, x[:, i]) for i in range(x.shape[1])], axis=1)
+            return np.asarray(x[seg] + f * (x[seg + 1] - x[seg]))
 
-        return ts, interp(q), interp(v_fr), interp(a_fr)
+        return np.asarray(ts, dtype=np.float64), interp(q), interp(v_fr), interp(a_fr)
 
     def torques(self, qs: F64, vs: F64, as_: F64) -> F64:
         """(K, J) joint torques, N·m, that realise (q, v, a): ``mj_inverse`` with contacts and
@@ -417,6 +440,86 @@ def _dynamic(dyn: _Dynamics, t: F64, q: F64, robot: RobotConfig, checks: Sequenc
 # --- public API ---------------------------------------------------------------------------
 
 
+#: Frames of the dance before a window that its check needs (the speed, acceleration and torque at
+#: the join depend on them).
+CONTEXT: Final[int] = 3
+
+
+class WindowChecker:
+    """The checks of :func:`check_feasibility`, a window of frames at a time, for a dance that is
+    made (or timed) as it plays: the robot's MuJoCo model is loaded once.
+
+    :meth:`check` takes the window's frames and the last :data:`CONTEXT` frames of the dance
+    before it (already checked), and returns exactly the violations :func:`check_feasibility`
+    finds on the whole dance at the window's frames and at the joins they change: the speed of
+    the segment into the window, the acceleration of the frames before it, the torque and
+    clearance of the segments around the join. ``check_feasibility`` is this check of the whole
+    dance as one window.
+
+    Args:
+        robot: Limits and MJCF.
+        checks: Which of :data:`CHECKS` to run.
+    """
+
+    def __init__(self, robot: RobotConfig, checks: Sequence[str] = CHECKS) -> None:
+        self.robot = robot
+        self.checks = _validate_checks(checks)
+        self.dyn, self.skipped = _load_dynamics(robot, self.checks)
+
+    @property
+    def ran(self) -> tuple[str, ...]:
+        """The checks that run (the wanted ones that are not skipped)."""
+        return tuple(c for c in self.checks if c not in self.skipped)
+
+    def check(self, t: F64, q: F64, before: tuple[F64, F64] | None = None, *,
+              open_end: bool = False) -> list[Violation]:  # fmt: skip
+        """Violations of the window ``q`` (N, J) at times ``t`` (N,), given the dance before it.
+
+        Args:
+            t: Times of the window's frames, s (increasing, after ``before``'s).
+            q: Positions, rad.
+            before: Times (C,) and positions (C, J) of the frames just before the window (its
+                last :data:`CONTEXT` are used), or None: the window starts the dance.
+            open_end: The dance goes on after the window: the torque of its last segment needs
+                the next frame's acceleration, so it is not reported here (checking the next
+                window, with this one as its context, reports it). False: the dance ends at the
+                window's last frame (the checker holds the acceleration there, as for a file).
+
+        Returns:
+            The violations, each ``frame`` counted from the window's first frame (the frames of
+            ``before`` are negative: a join's speed, acceleration and torque are reported at the
+            context frame they start at).
+        """
+        c = 0
+        if before is not None and len(before[0]):
+            bt, bq = before
+            c = min(CONTEXT, len(bt))
+            t = np.concatenate([np.asarray(bt[-c:], dtype=np.float64), t])
+            q = np.vstack([np.asarray(bq[-c:], dtype=np.float64), q])
+        found = _kinematic(t, q, self.robot, self.checks)
+        if self.dyn is not None and len(t) > 1:
+            found += _dynamic(self.dyn, t, q, self.robot, self.checks)
+        # The window changes the context's last two frames' accelerations, so the torques from
+        # the frame before them on; a frame with fewer before it than CONTEXT starts the dance.
+        first = c - 2 if c >= CONTEXT else 0
+        edge = len(t) - 2
+        out = []
+        for v in found:
+            if v.frame < first or (open_end and v.kind == "torque" and v.frame >= edge):
+                continue
+            out.append(replace(v, frame=v.frame - c))
+        return out
+
+    def load(self, t: F64, q: F64, last: int = 4) -> float:
+        """The largest ``|torque| / max_torque`` over the last ``last`` samples of the trajectory
+        (0 without the torque check)."""
+        if self.dyn is None or "torque" not in self.checks or len(t) < 3:
+            return 0.0
+        _, qs, vs, as_ = self.dyn.samples(t, q, self.robot.control_rate)
+        tau = self.dyn.torques(qs[-last:], vs[-last:], as_[-last:])
+        return float(np.max(np.abs(tau) / self.robot.max_torque, initial=0.0))
+
+
 def _validate_checks(checks: Sequence[str]) -> tuple[str, ...]:
     for c in checks:
         if c not in CHECKS:
@@ -459,18 +562,15 @@ def check_feasibility(
             f"speed {speed:g} ({played:.0f} s of play to check for {' and '.join(dyn_checks)}, "
             f"{k:.3g} samples at {robot.control_rate:g} Hz)",
         )
-    q = chor.positions
-    dyn, skipped = _load_dynamics(robot, wanted)
-    violations = _kinematic(t, q, robot, wanted)
-    if dyn is not None:
-        violations += _dynamic(dyn, t, q, robot, wanted)
+    checker = WindowChecker(robot, wanted)
+    violations = checker.check(t, chor.positions)
     violations.sort(key=lambda v: (CHECKS.index(v.kind), v.time, v.where))
     return FeasibilityReport(
         robot=robot.name,
         frames=chor.num_frames,
         duration=float(t[-1] - t[0]) if len(t) else 0.0,
-        checked=tuple(c for c in wanted if c not in skipped),
-        skipped=skipped,
+        checked=checker.ran,
+        skipped=checker.skipped,
         violations=tuple(violations),
     )
 

@@ -122,11 +122,13 @@ def test_a_window_that_fails_its_check_is_replaced_by_a_checked_recovery(
     from robodance.robot.feasibility import Violation
 
     src, _ = _source(robot, seconds=8.0)
-    real, real_recover = source_mod.WindowChecker.violations, source_mod.LiveSource._recover
+    real, real_recover = source_mod.WindowChecker.check, source_mod.LiveSource._recover
     recovering = [False]
 
-    def failing(self: Any, t: np.ndarray, q: np.ndarray, first: int) -> list[Any]:
-        found = real(self, t, q, first)
+    def failing(
+        self: Any, t: np.ndarray, q: np.ndarray, before: Any = None, *, open_end: bool = False
+    ) -> list[Any]:
+        found = real(self, t, q, before, open_end=open_end)
         # every dancing window that ends between 2 and 3 s is refused; the recovery motion is not
         if 2.0 <= t[-1] <= 3.0 and not recovering[0]:
             found.append(Violation("collision", "a / b", float(t[-1]), len(t) - 1, 9.0, 0.0, "mm", float(t[-1]),
@@ -141,7 +143,7 @@ def test_a_window_that_fails_its_check_is_replaced_by_a_checked_recovery(
             recovering[0] = False
 
     monkeypatch.setattr(source_mod.LiveSource, "_recover", recover)
-    monkeypatch.setattr(source_mod.WindowChecker, "violations", failing)
+    monkeypatch.setattr(source_mod.WindowChecker, "check", failing)
     q = _play(src, 0.06, 6.0)
     st = src.stats
     assert st.rejected >= 3 and st.recoveries >= 1 and st.unchecked_samples == 0
