@@ -296,13 +296,16 @@ class LiveSource:
         return self._times[-2] if len(self._times) >= 2 else self._times[0]
 
     def _plan(self, t: float) -> None:
-        """Plan the timeline until it covers the segment after the one ``t`` falls in. If the
+        """Plan the timeline until it covers the segment after the one ``t`` falls in (to the
+        end, once the end is planned: then :attr:`duration` is known). If the
         checked frames ran out (they cannot while the rate follows the margin), the playhead
         holds at the last planned frame: counted, and the frames after it move later."""
         while True:
             n = len(self._times)
-            j = int(np.searchsorted(self._times, t, side="right")) - 1
-            if j + 2 < n or (self._end is not None and self._base + n - 1 >= self._end):
+            if self._end is not None:  # the end is known: time every frame to it (its duration)
+                if self._base + n - 1 >= self._end:
+                    break
+            elif int(np.searchsorted(self._times, t, side="right")) + 1 < n:
                 break
             if not self._plan_next():
                 break
