@@ -18,6 +18,11 @@ unit = torso length) at ``fps``; a keypoint counts where its confidence is > 0.
 * **Jerk**: mean ``|d^3 p / dt^3|`` over joints and frames, torso lengths per s^3 (smoothness).
 * **Bone-length consistency**: mean over bones and windows of the coefficient of variation of the
   2-D bone length within a window (0 = rigid). Real 2-D data is not 0: limbs foreshorten.
+* **Long dances** (minutes, not windows): :func:`speed_profile` (mean joint speed per block: a
+  dance that freezes shows it), :func:`repetition` (for every window, the RMS distance to the
+  closest earlier window that does not overlap it: a dance that loops on one phrase has near-zero
+  distances) and :func:`bone_profile` (mean bone lengths per block: a dance that drifts off the
+  body's proportions shows it).
 * **Next-frame accuracy**: the seed paper reports "accuracy" (18.2 % for its DNN) without defining
   it. We read it as the share of one-step-ahead predictions (teacher forcing: the model sees the
   true past) that land within ``ACC_RADIUS`` = 0.1 torso lengths of the true keypoint, i.e. a
@@ -54,12 +59,15 @@ __all__ = [
     "FEATURE_JOINTS",
     "GEOMETRIC",
     "bone_consistency",
+    "bone_profile",
     "diversity",
     "frechet_distance",
     "geometric_features",
     "jerk",
     "kinetic_features",
     "next_frame_accuracy",
+    "repetition",
+    "speed_profile",
     "windows",
 ]
 
@@ -242,6 +250,53 @@ def bone_consistency(win: F32, joints: Sequence[int]) -> float:
             if m > 1e-6:
                 cvs.append(length.std() / m)
     return float(np.mean(cvs)) if cvs else 0.0
+
+
+def speed_profile(kp: F32, fps: float, joints: Sequence[int], block_s: float) -> F64:
+    """Mean joint speed (torso lengths / s) of every whole block of ``block_s`` seconds, ``(B,)``."""
+    p = kp[:, list(joints), :2].astype(np.float64)
+    speed = np.linalg.norm(np.diff(p, axis=0), axis=-1).mean(-1) * fps  # (T-1,)
+    n = max(1, round(block_s * fps))
+    blocks = len(speed) // n
+    out: F64 = speed[: blocks * n].reshape(blocks, n).mean(-1)
+    return out
+
+
+def repetition(kp: F32, fps: float, joints: Sequence[int], *, window_s: float = 4.0, hop_s: float = 1.0,
+               rate: float = 10.0) -> F64:  # fmt: skip
+    """For each window of ``window_s`` (every ``hop_s``), the distance to the closest *earlier*
+    window that does not overlap it: RMS over joints and frames of the position difference, torso
+    lengths, on the poses subsampled to ``rate`` frames/s. ``(W,)``, ``inf`` for windows that have no
+    earlier partner. A phrase repeated exactly scores 0; the real data's figures set the scale."""
+    step = max(1, round(fps / rate))
+    p = kp[::step][:, list(joints), :2].astype(np.float64)
+    wlen = max(2, round(window_s * fps / step))
+    hop = max(1, round(hop_s * fps / step))
+    starts = np.arange(0, len(p) - wlen + 1, hop)
+    if len(starts) == 0:
+        return np.zeros(0)
+    w = np.stack([p[s : s + wlen].reshape(-1) for s in starts])  # (W, wlen * J * 2)
+    sq = (w * w).sum(-1)
+    d2 = np.maximum(sq[:, None] + sq[None, :] - 2.0 * (w @ w.T), 0.0) / (wlen * len(joints))
+    earlier = starts[None, :] + wlen <= starts[:, None]  # j ends before i starts
+    d2 = np.where(earlier, d2, np.inf)
+    out: F64 = np.sqrt(d2.min(axis=1))
+    return out
+
+
+def bone_profile(
+    kp: F32, fps: float, block_s: float, joints: Sequence[int]
+) -> tuple[list[tuple[int, int]], F64]:
+    """The upper-body bones between ``joints`` (and the neck) and their mean 2-D length in every
+    whole block of ``block_s`` seconds: ``(bones, (B, bones))`` torso lengths."""
+    have = set(joints) | {NECK}
+    bones = [(a, b) for a, b in UPPER_BODY_BONES if a in have and b in have]
+    n = max(1, round(block_s * fps))
+    blocks = kp.shape[0] // n
+    xy = kp[: blocks * n, :, :2].astype(np.float64)
+    lengths = np.stack([np.linalg.norm(xy[:, a] - xy[:, b], axis=-1) for a, b in bones], axis=-1)
+    out: F64 = lengths.reshape(blocks, n, len(bones)).mean(1)
+    return bones, out
 
 
 @dataclass(frozen=True)

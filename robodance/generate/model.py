@@ -28,6 +28,7 @@ __all__ = [
     "BUILDERS",
     "FrameAE",
     "FrameLSTM",
+    "FrameTransformer",
     "GeneratorModel",
     "JointLSTM",
     "MDNHead",
@@ -102,7 +103,7 @@ def _lstm_weights(lstm: nn.LSTM, layer: int) -> tuple[Tensor, Tensor, Tensor]:
 
 
 class GeneratorModel(nn.Module):
-    """Common interface of the four models."""
+    """Common interface of the models."""
 
     dim: int
     mixtures: int
@@ -116,6 +117,16 @@ class GeneratorModel(nn.Module):
     def step_io(self) -> dict[str, Any]:  # pragma: no cover - abstract
         """Names and shapes of the step graph's inputs and outputs (batch 1)."""
         raise NotImplementedError
+
+
+def _stateful_io(input_dim: int, dim: int, mixtures: int, state_size: int) -> dict[str, Any]:
+    """The step graph of a stateful frame model: ``(x, state) -> (params, state_out)``, batch 1."""
+    p = mixtures * (2 * dim + 1)
+    return {
+        "inputs": {"x": [1, input_dim], "state": [1, state_size]},
+        "outputs": {"params": [1, p], "state_out": [1, state_size]},
+        "state": {"state": "state_out"},
+    }
 
 
 # -- paper: LSTM over joint steps --------------------------------------------------------------
@@ -213,12 +224,7 @@ class FrameLSTM(GeneratorModel):
         return _FrameLSTMStep(self)
 
     def step_io(self) -> dict[str, Any]:
-        p = self.mixtures * (2 * self.dim + 1)
-        return {
-            "inputs": {"x": [1, self.input_dim], "state": [1, self.state_size]},
-            "outputs": {"params": [1, p], "state_out": [1, self.state_size]},
-            "state": {"state": "state_out"},
-        }
+        return _stateful_io(self.input_dim, self.dim, self.mixtures, self.state_size)
 
 
 class _FrameLSTMStep(nn.Module):
@@ -241,6 +247,153 @@ class _FrameLSTMStep(nn.Module):
             parts += [h, c]
             inp = h
         return self.m.head(inp), torch.cat(parts, dim=-1)
+
+
+# -- transformer: a causal transformer over frames ------------------------------------------------
+
+
+def _alibi_slopes(heads: int) -> Tensor:
+    """ALiBi's per-head slopes ``2^(-8 (h + 1) / H)`` (Press et al. 2022): head ``h`` scores a key
+    ``d`` frames back ``slope_h * d`` lower, so the heads range from a long to a short memory."""
+    return torch.tensor([2.0 ** (-8.0 * (h + 1) / heads) for h in range(heads)])
+
+
+#: The score of a masked key (finite, so that the exported graph never computes ``-inf - -inf``).
+_MASKED: Final[float] = -1e4
+
+
+class _Block(nn.Module):
+    """Pre-LN transformer block: ALiBi causal self-attention, then a GELU MLP (4x), both residual."""
+
+    def __init__(self, d: int, heads: int) -> None:
+        super().__init__()
+        self.heads, self.dh = heads, d // heads
+        self.ln1, self.ln2 = nn.LayerNorm(d), nn.LayerNorm(d)
+        self.qkv = nn.Linear(d, 3 * d)
+        self.proj = nn.Linear(d, d)
+        self.mlp = nn.Sequential(nn.Linear(d, 4 * d), nn.GELU(), nn.Linear(4 * d, d))
+
+    def split(self, a: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """``(..., T, d)`` -> q, k, v of shape ``(..., H, T, dh)``."""
+        *lead, t, _ = a.shape
+        qkv = self.qkv(a).reshape(*lead, t, 3, self.heads, self.dh)
+        q, k, v = qkv.unbind(-3)
+        return q.transpose(-3, -2), k.transpose(-3, -2), v.transpose(-3, -2)
+
+    def attend(self, q: Tensor, k: Tensor, v: Tensor, bias: Tensor) -> Tensor:
+        """Attention of ``q (..., H, Tq, dh)`` over ``k, v (..., H, Tk, dh)`` with additive ``bias``;
+        the result merged back to ``(..., Tq, d)``."""
+        scores = (q @ k.transpose(-2, -1)) / math.sqrt(self.dh) + bias
+        out = torch.softmax(scores, dim=-1) @ v
+        return out.transpose(-3, -2).flatten(-2)
+
+    def finish(self, h: Tensor, att: Tensor) -> Tensor:
+        h = h + self.proj(att)
+        out: Tensor = h + self.mlp(self.ln2(h))
+        return out
+
+
+class FrameTransformer(GeneratorModel):
+    """A causal transformer over frames with the frame LSTM's inputs and anchored MDN head.
+
+    Input ``(B, T, 2D + C)`` (scaled positions, scaled velocities, conditioning), any ``T``; output
+    ``(B, T, N(2D'+1))``, as :class:`FrameLSTM`. Every block attends from each frame to itself and
+    the ``span`` frames before it (sliding-window attention, as Mistral's); positions enter only as
+    ALiBi's distance penalties, so the step graph keeps a rolling cache of the last ``span``
+    frames' keys and values and computes exactly what this sequence forward computes, however long
+    the dance (tested). Deeper blocks see further back: ``layers * span`` frames in all.
+    """
+
+    def __init__(
+        self, input_dim: int, dim: int, d_model: int = 128, layers: int = 3, mixtures: int = 8, span: int = 60
+    ) -> None:
+        super().__init__()
+        if d_model % 32 or span < 1:
+            raise ValueError(
+                f"transformer width must be a multiple of 32 and span >= 1, got {d_model}, {span}"
+            )
+        self.input_dim, self.dim, self.mixtures, self.span = input_dim, dim, mixtures, span
+        self.d_model, self.heads = d_model, d_model // 32
+        self.inp = nn.Linear(input_dim, d_model)
+        self.blocks = nn.ModuleList(_Block(d_model, self.heads) for _ in range(layers))
+        self.ln_f = nn.LayerNorm(d_model)
+        self.head = MDNHead(d_model, dim, mixtures)
+        self.register_buffer("slopes", _alibi_slopes(self.heads), persistent=False)
+
+    def _bias(self, t: int) -> Tensor:
+        """``(H, T, T)`` ALiBi penalties, the causal mask and the span."""
+        i = torch.arange(t)
+        dist = (i[:, None] - i[None, :]).to(torch.float32)
+        slopes: Tensor = self.slopes  # type: ignore[assignment]
+        bias = -slopes[:, None, None] * dist
+        return torch.where((dist < 0) | (dist > self.span), torch.full_like(bias, _MASKED), bias)
+
+    def forward(self, x: Tensor) -> Tensor:
+        bias = self._bias(x.shape[-2])
+        h = self.inp(x)
+        for blk in self.blocks:
+            assert isinstance(blk, _Block)
+            q, k, v = blk.split(blk.ln1(h))
+            h = blk.finish(h, blk.attend(q, k, v, bias))
+        out: Tensor = self.head(self.ln_f(h))
+        return out
+
+    def loss(self, batch: dict[str, Tensor]) -> Tensor:
+        return mdn_nll(self(batch["x"]), batch["y"], self.dim, self.mixtures)
+
+    @property
+    def cache(self) -> int:
+        """Frames of keys and values the step graph keeps: the span."""
+        return self.span
+
+    @property
+    def state_size(self) -> int:
+        """The cache's validity flags, then per block the keys and values of every cached frame."""
+        return self.cache * (1 + 2 * len(self.blocks) * self.d_model)
+
+    def step_module(self) -> nn.Module:
+        return _FrameTransformerStep(self)
+
+    def step_io(self) -> dict[str, Any]:
+        return _stateful_io(self.input_dim, self.dim, self.mixtures, self.state_size)
+
+
+class _FrameTransformerStep(nn.Module):
+    """One frame with a rolling key/value cache packed in one ``(1, S)`` state (as the LSTM's).
+
+    ``state = [valid (W) | block 0: k (H, W, dh), v (H, W, dh) | block 1 ...]``, ``W = span``,
+    oldest frame first. A zero state is an empty cache: its frames are masked until filled, so the
+    step from zeros is the first frame of a sequence.
+    """
+
+    def __init__(self, m: FrameTransformer) -> None:
+        super().__init__()
+        self.m = m
+        w = m.cache
+        slopes: Tensor = m.slopes  # type: ignore[assignment]
+        dist = torch.arange(w, -1, -1, dtype=torch.float32)  # cached frames w..1 back, then the new one
+        self.register_buffer("alibi", (-slopes[:, None] * dist)[:, None, :], persistent=False)  # (H, 1, W+1)
+
+    def forward(self, x: Tensor, state: Tensor) -> tuple[Tensor, Tensor]:
+        m = self.m
+        w, hds, dh = m.cache, m.heads, m.d_model // m.heads
+        valid = torch.cat([state[:, :w], torch.ones_like(state[:, :1])], dim=-1)  # (1, W+1)
+        alibi: Tensor = self.alibi  # type: ignore[assignment]
+        bias = alibi + ((1.0 - valid) * _MASKED)[:, None, None, :]  # (1, H, 1, W+1)
+        h = m.inp(x)[:, None, :]  # (1, 1, d)
+        parts = [valid[:, 1:]]
+        off = w
+        size = hds * w * dh
+        for blk in m.blocks:
+            assert isinstance(blk, _Block)
+            k_old = state[:, off : off + size].reshape(1, hds, w, dh)
+            v_old = state[:, off + size : off + 2 * size].reshape(1, hds, w, dh)
+            off += 2 * size
+            q, k, v = blk.split(blk.ln1(h))  # (1, H, 1, dh)
+            k_all, v_all = torch.cat([k_old, k], dim=2), torch.cat([v_old, v], dim=2)
+            h = blk.finish(h, blk.attend(q, k_all, v_all, bias))
+            parts += [k_all[:, :, 1:].reshape(1, size), v_all[:, :, 1:].reshape(1, size)]
+        return m.head(m.ln_f(h[:, 0])), torch.cat(parts, dim=-1)
 
 
 # -- dnn: MLP on a window of frames ---------------------------------------------------------------
@@ -377,6 +530,9 @@ class _AEStep(nn.Module):
 BUILDERS: Final[dict[str, Callable[[Preset, int, int], GeneratorModel]]] = {
     "joint_lstm": lambda p, dim, input_dim: JointLSTM(p.hidden[0], p.layers, p.mixtures, p.lookback),
     "frame_lstm": lambda p, dim, input_dim: FrameLSTM(input_dim, dim, p.hidden[0], p.layers, p.mixtures),
+    "frame_tf": lambda p, dim, input_dim: FrameTransformer(
+        input_dim, dim, p.hidden[0], p.layers, p.mixtures, p.lookback
+    ),
     "window_mlp": lambda p, dim, input_dim: WindowMLP(dim, p.lookback, p.hidden),
     "frame_ae": lambda p, dim, input_dim: FrameAE(dim, p.hidden, p.latent),
 }

@@ -1,4 +1,4 @@
-"""The four model presets (``paper``, ``default``, ``dnn``, ``ae``) as plain, torch-free values.
+"""The model presets (``paper``, ``default``, ``transformer``, ``dnn``, ``ae``) as plain, torch-free values.
 
 A preset fixes the architecture, the data representation and the training recipe. It is stored,
 field by field, in every checkpoint and in every exported ONNX model (``model_args``), so that a
@@ -15,6 +15,10 @@ by kind look their part up by the kind's name (``model.BUILDERS``, ``train.BATCH
 * ``frame_lstm`` (default): one step per frame of the upper-body joints; input = standardised
   positions, standardised velocities and (optionally) the beat phase; the MDN predicts the next
   velocity, which is integrated.
+* ``frame_tf`` (transformer): the frame LSTM's inputs and anchored MDN, with a causal transformer
+  in place of the LSTM (pre-LN blocks, heads of 32, each frame attending to the ``lookback``
+  frames before it with ALiBi distance penalties instead of positions); trained on chunks like
+  the LSTM, run with a rolling key/value cache.
 * ``window_mlp`` (dnn): an MLP on the last ``lookback`` frames predicts the next frame.
 * ``frame_ae`` (ae): a dense autoencoder of single frames; generation walks its latent space.
 """
@@ -30,7 +34,7 @@ from robodance.errors import ModelError, UsageError
 
 __all__ = ["KINDS", "PRESETS", "Kind", "ModelKind", "Preset", "get_preset", "kind_of", "preset_from_dict"]
 
-Kind = Literal["joint_lstm", "frame_lstm", "window_mlp", "frame_ae"]
+Kind = Literal["joint_lstm", "frame_lstm", "frame_tf", "window_mlp", "frame_ae"]
 
 #: Keypoints per frame of the joint-step stream (COCO-18; robodance.pose.skeleton.NUM_KEYPOINTS).
 _JOINTS_PER_FRAME: Final[int] = 18
@@ -47,10 +51,11 @@ class ModelKind:
             COCO-18 keypoints (the paper's representation); otherwise it sees frames of the
             modelled upper-body joints, ``(x, y)`` each.
         windowed: Each prediction sees the last ``lookback`` steps (a prime must fill them).
-        recurrent: An LSTM over frames, trained on chunks of ``chunk`` frames and run with its
-            state carried along; its inputs are standardised positions and velocities (and the
-            beat phase when conditioned), and it predicts the next velocity (and the position
-            when anchored). The other frame kinds are min-max scaled, as in the paper.
+        recurrent: A stateful model over frames (an LSTM, or a transformer with its key/value
+            cache), trained on chunks of ``chunk`` frames and run with its state carried along;
+            its inputs are standardised positions and velocities (and the beat phase when
+            conditioned), and it predicts the next velocity (and the position when anchored). The
+            other frame kinds are min-max scaled, as in the paper.
         single_thread: Train on one CPU thread unless told otherwise (a small-batch model,
             where more threads only add synchronisation).
     """
@@ -85,6 +90,8 @@ KINDS: Final[dict[str, ModelKind]] = {
                   joint_steps=True, windowed=True, single_thread=True),
         ModelKind("frame_lstm", "LSTM-MDN over frames: positions and velocities in, next velocity out",
                   recurrent=True),
+        ModelKind("frame_tf", "causal transformer-MDN over frames (sliding-window ALiBi attention, key/value cache)",
+                  recurrent=True),
         ModelKind("window_mlp", "MLP from the last lookback frames to the next frame", windowed=True),
         ModelKind("frame_ae", "dense autoencoder of single frames; generation walks its latent space"),
     )
@@ -107,12 +114,15 @@ class Preset:
         name: Preset name (``paper``, ``default``, ``dnn``, ``ae``).
         kind: How the model sees the dance (module doc).
         fps: Frame rate the model works at, Hz; training data is resampled to it.
-        hidden: LSTM units per layer, or the widths of the MLP / encoder layers.
-        layers: Number of LSTM layers (LSTM kinds).
+        hidden: LSTM units per layer, the transformer's width (heads of 32), or the widths of the
+            MLP / encoder layers.
+        layers: Number of LSTM layers or transformer blocks.
         mixtures: MDN mixture components; 1 for the regression baselines.
         latent: Autoencoder latent size (``frame_ae`` only).
-        lookback: Window length in steps (``joint_lstm``: joint steps; ``window_mlp``: frames).
-        chunk: Training sequence length in frames for ``frame_lstm`` (truncated BPTT).
+        lookback: Window length in steps (``joint_lstm``: joint steps; ``window_mlp``: frames;
+            ``frame_tf``: the frames before it each frame attends to, per block).
+        chunk: Training sequence length in frames of the stateful kinds (``frame_lstm``: truncated
+            BPTT; ``frame_tf``: also its attention window, the frames each step sees).
         condition: ``"auto"`` (use the beat phase when every training sequence has a ``beat``
             label) or ``"none"``.
         epochs: Default number of epochs.
@@ -158,6 +168,27 @@ class Preset:
         return kind_of(self.kind)
 
 
+# robodance's generator: frame-level LSTM-MDN on upper-body positions and velocities, optional
+# beat-phase input; the MDN predicts velocity and position, and generation anchors the integrated
+# velocity to the predicted position (5 % a frame: drift decays with a time constant of 20 frames,
+# 0.67 s), which keeps minute-long roll-outs bounded and moving. Sizes chosen for speed (5,000+
+# frames/s in onnxruntime on one thread) and a < 5 MB ONNX file; 120 epochs of 4 s chunks.
+_DEFAULT: Final[Preset] = Preset(
+    name="default",
+    kind="frame_lstm",
+    hidden=(256,),
+    layers=2,
+    mixtures=8,
+    chunk=120,
+    condition="auto",
+    anchor=0.05,
+    epochs=120,
+    batch_size=16,
+    lr=2e-3,
+    lr_final=0.05,
+    clip=1.0,
+)
+
 PRESETS: Final[dict[str, Preset]] = {
     # The paper's Keras model (Fig 4.1): LSTM(128, return_sequences) -> LSTM(128) -> MDN(D=3, N=10);
     # trained 20 epochs at batch 2 with gradient clipping (its "Training" section). Adam at the Keras
@@ -174,25 +205,13 @@ PRESETS: Final[dict[str, Preset]] = {
         lr=1e-3,
         clip=1.0,
     ),
-    # robodance's generator: frame-level LSTM-MDN on upper-body positions and velocities, optional
-    # beat-phase input; the MDN predicts velocity and position, and generation anchors the integrated
-    # velocity to the predicted position (5 % a frame: drift decays with a time constant of 20 frames,
-    # 0.67 s), which keeps minute-long roll-outs bounded and moving. Sizes chosen for speed (5,000+
-    # frames/s in onnxruntime on one thread) and a < 5 MB ONNX file; 120 epochs of 4 s chunks.
-    "default": Preset(
-        name="default",
-        kind="frame_lstm",
-        hidden=(256,),
-        layers=2,
-        mixtures=8,
-        chunk=120,
-        condition="auto",
-        anchor=0.05,
-        epochs=120,
-        batch_size=16,
-        lr=2e-3,
-        lr_final=0.05,
-        clip=1.0,
+    "default": _DEFAULT,
+    # A causal transformer-MDN over frames (issue 19): the default preset's representation, beat
+    # conditioning, anchored MDN and schedule, with 3 pre-LN blocks of width 128 (4 heads), each
+    # frame attending to the 2 s before it (ALiBi), instead of the LSTM. The step graph carries a
+    # key/value cache of 60 frames.
+    "transformer": _DEFAULT.replace(
+        name="transformer", kind="frame_tf", hidden=(128,), layers=3, lookback=60
     ),
     # The paper's "DNN" table is NVIDIA's PilotNet (a steering-angle net); we implement what its text
     # describes instead: an MLP from a lookback of 25 frames to the next frame.

@@ -51,7 +51,7 @@ META_FORMAT: Final[str] = "robodance.generator"
 META_VERSION: Final[str] = "1.0"
 #: The model that ships inside the package (built by ``make model``).
 DEFAULT_MODEL: Final[Path] = Path(__file__).resolve().parent / "models" / "default.onnx"
-#: Safety bound of the frame LSTM's roll-out: positions beyond this many training standard
+#: Safety bound of a stateful frame model's roll-out: positions beyond this many training standard
 #: deviations from the training mean are clipped (and counted in the output's metadata).
 CLIP_STD: Final[float] = 5.0
 #: An LSTM prime longer than this many frames is cut to its end (warming up costs time, not quality).
@@ -288,7 +288,7 @@ class Generator:
         raw, clipped = rollout(
             self, _Rollout(raw_prime, prime_beats, beat_arr, n, rng, temperature, sigma_scale, held)
         )
-        if held is not None and not self.codec.spec.recurrent:  # the frame LSTM was fed them
+        if held is not None and not self.codec.spec.recurrent:  # a stateful frame model was fed them
             raw = raw.copy()
             dims, values = held
             if self.codec.spec.joint_steps:
@@ -314,20 +314,22 @@ class Generator:
             meta["hold"] = [KEYPOINT_NAMES[j] for j in hold]
         return PoseSequence(keypoints=kp, fps=self.fps, frame="normalized", labels=labels, metadata=meta)
 
-    def _roll_frame_lstm(self, r: _Rollout) -> tuple[F32, int]:
-        """The frame LSTM's ``r.n`` frames, its state warmed up on the prime: (frames, clipped frames)."""
+    def _roll_stateful(self, r: _Rollout) -> tuple[F32, int]:
+        """A stateful frame model's ``r.n`` frames (the LSTM's state or the transformer's key/value
+        cache warmed up on the prime): (frames, clipped frames)."""
         stream = FrameStream(self, r.raw_prime, r.prime_beats, r.rng, held=r.held)
         out = stream.step(r.beat_arr, r.temperature, r.sigma_scale)
         return out, stream.clipped
 
     def stream(self, seed: int, prime: PoseSequence | None = None, hold: Sequence[int] = ()) -> FrameStream:
-        """A :class:`FrameStream` of a frame-LSTM model, warmed up on ``prime`` (default: a built-in
-        prime chosen by ``seed``): frames on demand, the LSTM state carried between calls. The
+        """A :class:`FrameStream` of a stateful frame model (LSTM or transformer), warmed up on
+        ``prime`` (default: a built-in prime chosen by ``seed``): frames on demand, the state carried
+        between calls. The
         same seed and the same calls give the frames :meth:`generate` makes in one go."""
-        if self.codec.spec.name != "frame_lstm":
+        if not self.codec.spec.recurrent:
             raise UsageError(
                 f"{self.info.name}: a {self.codec.spec.name!r} model cannot stream; live dancing needs a "
-                "frame_lstm model (the default preset)"
+                "stateful frame model (frame_lstm or frame_tf: the default or transformer preset)"
             )
         if not isinstance(seed, int | np.integer) or seed < 0:
             raise UsageError(f"seed must be a whole number >= 0, got {seed}")
@@ -406,7 +408,8 @@ class Generator:
 
     #: Kind name -> how its ONNX step is run to generate ``n`` frames: ``(raw, clipped frames)``.
     _ROLLOUTS: ClassVar[dict[str, Callable[[Generator, _Rollout], tuple[F32, int]]]] = {
-        "frame_lstm": _roll_frame_lstm,
+        "frame_lstm": _roll_stateful,
+        "frame_tf": _roll_stateful,
         "joint_lstm": _roll_last_window,
         "window_mlp": _roll_last_window,
         "frame_ae": _roll_latent,
@@ -475,10 +478,10 @@ class Generator:
 
 
 class FrameStream:
-    """The frame LSTM stepped on demand: :meth:`step` makes the next frames, the state carried.
+    """A stateful frame model stepped on demand: :meth:`step` makes the next frames, the state carried.
 
     :meth:`snapshot` and :meth:`restore` save and put back everything the next frame depends on
-    (LSTM state, last position, the random generator), so a caller can try frames and take them
+    (LSTM state or key/value cache, last position, the random generator), so a caller can try frames and take them
     back (the live look-ahead resamples a window that fails its check). Made by
     :meth:`Generator.stream`.
     """

@@ -174,6 +174,7 @@ def _cut_frames(p: Preset, ts: TrainingSet) -> _Cut:
 BATCHERS: Final[dict[str, Callable[[Preset, TrainingSet], _Cut]]] = {
     "joint_lstm": _cut_joint_steps,
     "frame_lstm": _cut_chunks,
+    "frame_tf": _cut_chunks,
     "window_mlp": _cut_windows,
     "frame_ae": _cut_frames,
 }

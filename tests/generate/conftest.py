@@ -10,10 +10,13 @@ from robodance.generate.presets import Preset, get_preset
 from robodance.pose.sequence import PoseSequence, save_poses
 from tests.generate.synth import dancers
 
-#: Small versions of the four presets: same kinds and code paths, seconds to train.
+#: Small versions of the presets: same kinds and code paths, seconds to train.
 TINY: dict[str, Preset] = {
     "paper": get_preset("paper").replace(epochs=1),
     "default": get_preset("default").replace(hidden=(32,), chunk=20, batch_size=4, epochs=2),
+    "transformer": get_preset("transformer").replace(
+        hidden=(32,), layers=2, lookback=8, chunk=20, batch_size=4, epochs=2
+    ),
     "dnn": get_preset("dnn").replace(hidden=(32, 16), batch_size=16, epochs=2),
     "ae": get_preset("ae").replace(hidden=(16, 8), latent=4, batch_size=16, epochs=2),
 }

@@ -113,3 +113,50 @@ def test_windows():
     kp = np.zeros((10, 18, 3), np.float32)
     assert [len(w) for w in metrics.windows(kp, 4)] == [4, 4]
     assert len(metrics.windows(kp, 4, hop=2)) == 4
+
+
+# -- long dances -------------------------------------------------------------------------------------
+
+_ARMS = [R_ELBOW, R_WRIST, L_ELBOW, L_WRIST]
+
+
+def _waving(frames: int, seed: int) -> np.ndarray:
+    """Arms that wander smoothly and never repeat (a random walk through a smoothing kernel)."""
+    rng = np.random.default_rng(seed)
+    kp = _still(frames)
+    walk = np.cumsum(rng.normal(0.0, 0.02, size=(frames, len(_ARMS), 2)), axis=0)
+    kp[:, _ARMS, :2] += walk.astype(np.float32)
+    return kp
+
+
+def test_speed_profile_sees_a_dance_freeze():
+    kp = _waving(900, seed=0)
+    kp[600:] = kp[600]  # the last 10 s stand still
+    speed = metrics.speed_profile(kp, 30.0, _ARMS, 5.0)
+    assert speed.shape == (5,)  # 899 frame steps make 5 whole blocks of 150
+    assert (speed[:4] > 0.1).all() and speed[4] == 0.0
+
+
+def test_repetition_finds_a_loop_and_not_a_wander():
+    phrase = _waving(150, seed=1)  # 5 s
+    looped = np.concatenate([phrase] * 6)  # 30 s of the same 5 s phrase
+    wander = _waving(900, seed=2)
+    rep_loop = metrics.repetition(looped, 30.0, _ARMS)
+    rep_wander = metrics.repetition(wander, 30.0, _ARMS)
+    assert rep_loop.shape == rep_wander.shape == (27,)  # 4 s windows every second in 30 s
+    assert np.isinf(rep_loop[:4]).all()  # the first windows have no earlier window beside them
+    assert np.median(rep_loop[np.isfinite(rep_loop)]) < 0.1  # ... but then a loop: it has been danced
+    assert np.median(rep_wander[np.isfinite(rep_wander)]) > 0.3  # a wander is far from its past
+    # A window that recurs exactly 5 s later (aligned to the phrase) scores 0.
+    assert rep_loop[5] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_bone_profile_sees_a_limb_grow():
+    kp = _still(120)
+    kp[60:, R_WRIST, :2] = kp[60:, R_ELBOW, :2] + 2.0 * (kp[60:, R_WRIST, :2] - kp[60:, R_ELBOW, :2])
+    bones, lengths = metrics.bone_profile(kp, 30.0, 2.0, [NOSE, *_ARMS, R_SHOULDER, L_SHOULDER])
+    assert lengths.shape == (2, len(bones)) and (R_ELBOW, R_WRIST) in bones
+    k = bones.index((R_ELBOW, R_WRIST))
+    assert lengths[1, k] / lengths[0, k] > 1.8
+    others = [i for i in range(len(bones)) if i != k]
+    np.testing.assert_allclose(lengths[1, others], lengths[0, others], rtol=1e-6)

@@ -11,6 +11,7 @@ from robodance.generate import mdn  # noqa: E402
 from robodance.generate.model import (  # noqa: E402
     FrameAE,
     FrameLSTM,
+    FrameTransformer,
     JointLSTM,
     WindowMLP,
     build_model,
@@ -71,6 +72,28 @@ def test_frame_lstm_step_equals_sequence():
         _close(p, params_seq[:, t])
 
 
+def test_transformer_step_with_its_cache_equals_the_sequence_forward():
+    torch.manual_seed(3)
+    m = FrameTransformer(input_dim=10, dim=4, d_model=64, layers=2, mixtures=3, span=5).eval()
+    x = torch.randn(1, 20, 10)
+    step = m.step_module()
+    state = torch.zeros(1, m.state_size)
+    with torch.no_grad():
+        full = m(x)
+        for t in range(20):  # the cache fills in 5 frames, then rolls for 15 more
+            p, state = step(x[:, t], state)
+            _close(p, full[:, t])
+        # Causal: a frame's output does not depend on later frames ...
+        later = x.clone()
+        later[:, 12:] = torch.randn(1, 8, 10)
+        _close(m(later)[:, :12], full[:, :12])
+        # ... and the deepest block reaches layers * span frames back, not further.
+        early = x.clone()
+        early[:, :9] = torch.randn(1, 9, 10)
+        _close(m(early)[:, 19], full[:, 19])
+        assert not torch.allclose(m(early)[:, 18], full[:, 18], atol=1e-4)
+
+
 def test_joint_lstm_step_equals_window_forward():
     torch.manual_seed(1)
     m = JointLSTM(hidden=16, layers=2, mixtures=10, lookback=18).eval()
@@ -98,7 +121,7 @@ def test_window_mlp_step_and_ae_step():
 def test_every_preset_builds_and_has_a_loss(name):
     preset = get_preset(name)
     dim = 3 if preset.kind == "joint_lstm" else 8
-    in_dim = 3 if preset.kind == "joint_lstm" else (2 * dim + 4 if preset.kind == "frame_lstm" else dim)
+    in_dim = 3 if preset.kind == "joint_lstm" else (2 * dim + 4 if preset.spec.recurrent else dim)
     m = build_model(preset, dim, in_dim)
     io = m.step_io()
     assert set(io["outputs"]) >= {"params"}

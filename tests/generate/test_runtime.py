@@ -19,7 +19,7 @@ from tests.conftest import REPO
 from tests.generate.synth import dancer
 
 
-@pytest.mark.parametrize("name", ["paper", "default", "dnn", "ae"])
+@pytest.mark.parametrize("name", ["paper", "default", "transformer", "dnn", "ae"])
 def test_generate_follows_the_pose_contract(tiny_models, name):
     g = Generator.load(tiny_models[name])
     d = g.generate(1.5, seed=3)
@@ -60,6 +60,17 @@ def test_priming_from_a_real_sequence(tiny_models):
         Generator.load(tiny_models["dnn"]).generate(1.0, seed=0, prime=dancer(10, seed=1))
 
 
+def test_transformer_streams_past_its_cache_as_generate_does(tiny_models):
+    g = Generator.load(tiny_models["transformer"])
+    assert g.codec.spec.recurrent and g.preset.lookback == 8  # the cache rolls 7 times in 2 s
+    whole = g.generate(seconds=2.0, seed=5)
+    stream = g.stream(5)
+    step = g.codec.bpm / 60.0 / g.fps
+    beats = stream.beat + step * np.arange(1, whole.num_frames + 1)
+    parts = [stream.step(beats[i : i + 7]) for i in range(0, whole.num_frames, 7)]
+    np.testing.assert_array_equal(g.codec.to_keypoints(np.concatenate(parts)), whole.keypoints)
+
+
 def test_beat_grid_input(tiny_models):
     g = Generator.load(tiny_models["default"])
     beats = np.arange(30) * 0.05
@@ -82,7 +93,7 @@ def test_bad_generation_arguments(tiny_models, kwargs, needle):
         g.generate(**args)
 
 
-@pytest.mark.parametrize("name", ["paper", "default", "dnn", "ae"])
+@pytest.mark.parametrize("name", ["paper", "default", "transformer", "dnn", "ae"])
 def test_teacher_forced_prediction(tiny_models, tiny_data, name):
     g = Generator.load(tiny_models[name])
     pred, valid = g.predict_next(tiny_data[0].slice(0, 40))

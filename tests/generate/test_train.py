@@ -29,7 +29,7 @@ def _assert_identical(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> Non
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
-@pytest.mark.parametrize("name", ["default", "paper"])
+@pytest.mark.parametrize("name", ["default", "transformer", "paper"])
 def test_same_seed_same_weights_other_seed_other_weights(tmp_path, tiny_data, name):
     preset = TINY[name]
     for run in ("a", "b"):
