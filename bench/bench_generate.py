@@ -7,7 +7,9 @@
 2. Sampling speed of the shipped ``default`` model on one thread: the onnxruntime runtime against
    the same loop with the exported step graph run in torch eager mode, and against stepping the
    trained ``nn.LSTM`` module itself, in the same run. Goals: >= 5,000 frames/s, >= 3x torch eager.
-3. Loading the shipped model. Goal: <= 200 ms.
+3. Sampling speed of the ``transformer`` preset (issue 19) on one thread, and its file size.
+   Goals: >= 100x real time, < 20 MB.
+4. Loading the shipped model. Goal: <= 200 ms.
 """
 
 from __future__ import annotations
@@ -97,9 +99,40 @@ def bench_sampling(tmp: Path) -> dict[str, Any]:
     return res
 
 
+def bench_transformer(tmp: Path) -> dict[str, Any]:
+    """The ``transformer`` preset trained for one epoch (speed and size do not depend on the
+    weights), exported, sampled by the runtime on one thread, and its step run by torch eager."""
+    from robodance.generate.export import export
+    from robodance.generate.presets import get_preset
+    from robodance.generate.train import load_checkpoint, model_from_checkpoint, train
+    from robodance.pose.corpus import synthesize
+
+    seqs = synthesize(2.0, seed=0, noise_px=0.0, dropout=0.0, low_conf=0.0)
+    run = tmp / "transformer"
+    train(get_preset("transformer"), seqs, run, epochs=1, seed=0, device="cpu")
+    onnx = export(run, tmp / "transformer.onnx")
+    model, _, _ = model_from_checkpoint(load_checkpoint(run))
+    torch.set_num_threads(1)
+    gen = Generator.load(onnx, threads=1)
+    eager = _TorchStepGenerator(gen, model.step_module().eval())
+    seconds = 20.0
+    frames = int(seconds * gen.fps)
+    res: dict[str, Any] = {"frames": frames, "threads": 1, "bytes": onnx.stat().st_size, "fps": gen.fps}
+    for name, g in (("onnxruntime", gen), ("torch_eager_step", eager)):
+        t = timeit(lambda g=g: g.generate(seconds, seed=1), repeat=5, warmup=1)
+        res[name] = {"seconds": t["median"], "frames_per_s": frames / t["median"]}
+    res["realtime_factor"] = res["onnxruntime"]["frames_per_s"] / gen.fps
+    res["state_floats"] = int(gen.info.io["inputs"]["state"][1])
+    return res
+
+
 def bench_load() -> dict[str, Any]:
     t = timeit(lambda: Generator.load(DEFAULT_MODEL), repeat=10, warmup=1)
     return {"median_ms": t["median"] * 1e3, "max_ms": t["max"] * 1e3, "bytes": DEFAULT_MODEL.stat().st_size}
+
+
+def ort_fps_of(samp: dict[str, Any]) -> float:
+    return float(samp["onnxruntime"]["frames_per_s"])
 
 
 def main() -> None:
@@ -107,7 +140,11 @@ def main() -> None:
         tmp = Path(d)
         paper = bench_paper_training(tmp)
         samp = bench_sampling(tmp)
+        tf = bench_transformer(tmp)
     load = bench_load()
+    tf_fps = tf["onnxruntime"]["frames_per_s"]
+    tf_rt = tf["realtime_factor"]
+    default_rt = ort_fps_of(samp) / 30.0
     ort_fps = samp["onnxruntime"]["frames_per_s"]
     r_eager = samp["onnxruntime"]["frames_per_s"] / samp["torch_eager_step"]["frames_per_s"]
     r_lstm = samp["onnxruntime"]["frames_per_s"] / samp["torch_nn_lstm"]["frames_per_s"]
@@ -119,6 +156,9 @@ def main() -> None:
 | same loop, the trained torch model (`nn.LSTM` + MDN head) stepped in eager mode | {samp["torch_nn_lstm"]["frames_per_s"]:,.0f} frames/s (runtime {r_lstm:.1f}×) | runtime ≥ 3× | {verdict(r_lstm >= 3)} |
 | same loop, the exported step graph's ops run by torch eager | {samp["torch_eager_step"]["frames_per_s"]:,.0f} frames/s (runtime {r_eager:.1f}×) | (for reference) | |
 | Sampling with the shipped model file | {samp["shipped_frames_per_s"]:,.0f} frames/s | ≥ 5,000 | {verdict(samp["shipped_frames_per_s"] >= 5000)} |
+| Sampling, `transformer` preset (3 blocks of 128, key/value cache of {tf["state_floats"]:,} floats), onnxruntime, 1 thread | {tf_fps:,.0f} frames/s ({tf_rt:.0f}× real time; `default` {default_rt:.0f}×) | ≥ 100× real time | {verdict(tf_rt >= 100)} |
+| same loop, its step graph run by torch eager | {tf["torch_eager_step"]["frames_per_s"]:,.0f} frames/s | (for reference) | |
+| `transformer` model file | {tf["bytes"] / 1e6:.2f} MB | < 20 MB | {verdict(tf["bytes"] < 20e6)} |
 | Loading the shipped model ({load["bytes"] / 1e6:.2f} MB) | {load["median_ms"]:.0f} ms (max {load["max_ms"]:.0f}) | ≤ 200 ms | {verdict(load["median_ms"] <= 200)} |
 
 Sampling speeds are medians of 5 runs of a {samp["frames"]}-frame (20 s) dance, including the numpy
@@ -135,7 +175,10 @@ speed comes from a 1-thread torch LSTM over whole 18-step windows (no per-step P
 without foreach, and no data loader; the paper's Keras log shows 2-3 s per epoch on its 498 windows.
 """
     write_section(
-        "generate", "Dance generator", md, {"paper_training": paper, "sampling": samp, "load": load}
+        "generate",
+        "Dance generator",
+        md,
+        {"paper_training": paper, "sampling": samp, "transformer": tf, "load": load},
     )
     print(md)
 
