@@ -111,7 +111,7 @@ class Preset:
     """Architecture, representation and training recipe of one model family.
 
     Attributes:
-        name: Preset name (``paper``, ``default``, ``dnn``, ``ae``).
+        name: Preset name (``paper``, ``default``, ``transformer``, ``dnn``, ``ae``).
         kind: How the model sees the dance (module doc).
         fps: Frame rate the model works at, Hz; training data is resampled to it.
         hidden: LSTM units per layer, the transformer's width (heads of 32), or the widths of the
@@ -122,7 +122,7 @@ class Preset:
         lookback: Window length in steps (``joint_lstm``: joint steps; ``window_mlp``: frames;
             ``frame_tf``: the frames before it each frame attends to, per block).
         chunk: Training sequence length in frames of the stateful kinds (``frame_lstm``: truncated
-            BPTT; ``frame_tf``: also its attention window, the frames each step sees).
+            BPTT; ``frame_tf``: the chunk its sliding-window attention runs over in training).
         condition: ``"auto"`` (use the beat phase when every training sequence has a ``beat``
             label) or ``"none"``.
         epochs: Default number of epochs.
@@ -168,27 +168,6 @@ class Preset:
         return kind_of(self.kind)
 
 
-# robodance's generator: frame-level LSTM-MDN on upper-body positions and velocities, optional
-# beat-phase input; the MDN predicts velocity and position, and generation anchors the integrated
-# velocity to the predicted position (5 % a frame: drift decays with a time constant of 20 frames,
-# 0.67 s), which keeps minute-long roll-outs bounded and moving. Sizes chosen for speed (5,000+
-# frames/s in onnxruntime on one thread) and a < 5 MB ONNX file; 120 epochs of 4 s chunks.
-_DEFAULT: Final[Preset] = Preset(
-    name="default",
-    kind="frame_lstm",
-    hidden=(256,),
-    layers=2,
-    mixtures=8,
-    chunk=120,
-    condition="auto",
-    anchor=0.05,
-    epochs=120,
-    batch_size=16,
-    lr=2e-3,
-    lr_final=0.05,
-    clip=1.0,
-)
-
 PRESETS: Final[dict[str, Preset]] = {
     # The paper's Keras model (Fig 4.1): LSTM(128, return_sequences) -> LSTM(128) -> MDN(D=3, N=10);
     # trained 20 epochs at batch 2 with gradient clipping (its "Training" section). Adam at the Keras
@@ -205,13 +184,25 @@ PRESETS: Final[dict[str, Preset]] = {
         lr=1e-3,
         clip=1.0,
     ),
-    "default": _DEFAULT,
-    # A causal transformer-MDN over frames (issue 19): the default preset's representation, beat
-    # conditioning, anchored MDN and schedule, with 3 pre-LN blocks of width 128 (4 heads), each
-    # frame attending to the 2 s before it (ALiBi), instead of the LSTM. The step graph carries a
-    # key/value cache of 60 frames.
-    "transformer": _DEFAULT.replace(
-        name="transformer", kind="frame_tf", hidden=(128,), layers=3, lookback=60
+    # robodance's generator: frame-level LSTM-MDN on upper-body positions and velocities, optional
+    # beat-phase input; the MDN predicts velocity and position, and generation anchors the integrated
+    # velocity to the predicted position (5 % a frame: drift decays with a time constant of 20 frames,
+    # 0.67 s), which keeps minute-long roll-outs bounded and moving. Sizes chosen for speed (5,000+
+    # frames/s in onnxruntime on one thread) and a < 5 MB ONNX file; 120 epochs of 4 s chunks.
+    "default": Preset(
+        name="default",
+        kind="frame_lstm",
+        hidden=(256,),
+        layers=2,
+        mixtures=8,
+        chunk=120,
+        condition="auto",
+        anchor=0.05,
+        epochs=120,
+        batch_size=16,
+        lr=2e-3,
+        lr_final=0.05,
+        clip=1.0,
     ),
     # The paper's "DNN" table is NVIDIA's PilotNet (a steering-angle net); we implement what its text
     # describes instead: an MLP from a lookback of 25 frames to the next frame.
@@ -239,6 +230,14 @@ PRESETS: Final[dict[str, Preset]] = {
         clip=1.0,
     ),
 }
+
+# A causal transformer-MDN over frames (issue 19): the default preset's representation, beat
+# conditioning, anchored MDN and schedule, with 3 pre-LN blocks of width 128 (4 heads), each frame
+# attending to the 2 s before it (ALiBi), instead of the LSTM. The step graph carries a key/value
+# cache of 60 frames.
+PRESETS["transformer"] = PRESETS["default"].replace(
+    name="transformer", kind="frame_tf", hidden=(128,), layers=3, lookback=60
+)
 
 
 def get_preset(name: str) -> Preset:
