@@ -232,11 +232,12 @@ PRESETS: Final[dict[str, Preset]] = {
 }
 
 # A causal transformer-MDN over frames (issue 19): the default preset's representation, beat
-# conditioning, anchored MDN and schedule, with 3 pre-LN blocks of width 128 (4 heads), each frame
-# attending to the 2 s before it (ALiBi), instead of the LSTM. The step graph carries a key/value
-# cache of 60 frames.
+# conditioning, anchored MDN, chunks and optimiser, with 3 pre-LN blocks of width 128 (4 heads),
+# each frame attending to the 2 s before it (ALiBi), instead of the LSTM. The step graph carries a
+# key/value cache of 60 frames. 80 epochs (the LSTM's 120 cost more than the two CPU cores it is
+# trained on here can give a transformer of 3 seeds).
 PRESETS["transformer"] = PRESETS["default"].replace(
-    name="transformer", kind="frame_tf", hidden=(128,), layers=3, lookback=60
+    name="transformer", kind="frame_tf", hidden=(128,), layers=3, lookback=60, epochs=80
 )
 
 
