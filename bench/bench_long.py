@@ -55,23 +55,32 @@ BONE_TOLERANCE = 0.15
 LOOP_FRACTION = 0.5
 
 
-def _models(work: Path) -> dict[str, Path]:
-    """Preset name -> corpus-trained ONNX model (the shipped file for the shipped preset)."""
-    from results_generate import _train_export
+def _models(work: Path, baseline_minutes: float) -> dict[str, Path]:
+    """Preset name -> corpus-trained ONNX model (the shipped file for the shipped preset; the
+    paper's model and the baselines on ``baseline_minutes`` of corpus)."""
+    from results_generate import SEEDED, _train_export
 
     from robodance.pose.corpus import synthesize
 
     shipped = Generator.load(DEFAULT_MODEL).preset.name
-    corpus: list[PoseSequence] | None = None
+    corpora: dict[float, list[PoseSequence]] = {}
+    full = synthesize(CORPUS_MINUTES, CORPUS_SEED, **CORPUS_OPTIONS)
+    full_frames = sum(s.num_frames for s in full)
+    corpora[CORPUS_MINUTES] = full
     out: dict[str, Path] = {}
     for name in PRESETS:
         if name == shipped:
             out[name] = DEFAULT_MODEL
             continue
-        if corpus is None:
-            corpus = synthesize(CORPUS_MINUTES, CORPUS_SEED, **CORPUS_OPTIONS)
-        frames = sum(s.num_frames for s in corpus)
-        out[name] = _train_export(name, corpus, work / "corpus", frames, "procedural corpus")
+        minutes = CORPUS_MINUTES if name in SEEDED else baseline_minutes
+        if minutes not in corpora:
+            corpora[minutes] = synthesize(minutes, CORPUS_SEED, **CORPUS_OPTIONS)
+        folder = work / ("corpus" if minutes == CORPUS_MINUTES else f"corpus_{minutes:g}min")
+        # Candidates: results_generate's runs. Others: their presets' epochs on what they are given.
+        steps = full_frames if name in SEEDED else sum(s.num_frames for s in corpora[minutes])
+        out[name] = _train_export(
+            name, corpora[minutes], folder, steps, f"procedural corpus ({minutes:g} min)"
+        )
     return out
 
 
@@ -176,11 +185,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--work", default="/tmp/robodance-results", help="run folder of the corpus-trained models"
     )
+    ap.add_argument(
+        "--baseline-minutes",
+        type=float,
+        default=CORPUS_MINUTES,
+        help=f"corpus minutes the paper's model and the baselines train on (default {CORPUS_MINUTES:g})",
+    )
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     from robodance.pose.corpus import synthesize
 
-    models = _models(Path(args.work))
+    models = _models(Path(args.work), args.baseline_minutes)
     gens = {n: Generator.load(p) for n, p in models.items()}
     fps = next(iter(gens.values())).fps
     joints = [j for j in metrics.FEATURE_JOINTS if all(j in g.codec.joints for g in gens.values())]
@@ -219,8 +234,10 @@ def main(argv: list[str] | None = None) -> int:
 
 def _markdown(rows: list[dict[str, Any]], refs: dict[str, dict[str, Any]], args: argparse.Namespace) -> str:
     lines = [
-        f"`python bench/bench_long.py` ({args.seeds} dances of {args.minutes:g} min per preset, built-in primes, "
-        "temperature 1). Speed: mean joint speed per 10 s block (torso lengths/s; frozen below "
+        f"`python bench/bench_long.py --baseline-minutes {args.baseline_minutes:g}` ({args.seeds} dances of "
+        f"{args.minutes:g} min per preset, built-in primes, temperature 1). The candidates are trained on "
+        f"the {CORPUS_MINUTES:g}-minute corpus as in `docs/RESULTS.md`; the paper's model and the baselines "
+        f"on {args.baseline_minutes:g} minutes of it with their presets' epochs. Speed: mean joint speed per 10 s block (torso lengths/s; frozen below "
         f"{FROZEN_SPEED}). Repetition: RMS distance of each 4 s window to the closest earlier window "
         "(torso lengths; 0 = an exact loop), median over the dance and the lowest per-minute median. Bones: "
         "the worst deviation of a bone's mean 2-D length in any minute from the held-out corpus' mean. "

@@ -89,6 +89,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--work", default="/tmp/robodance-results", help="run folder for the trained models")
     ap.add_argument("--samples", type=int, default=16, help="generated dances per model (default 16)")
     ap.add_argument("--seeds", type=int, default=3, help=f"training seeds of {', '.join(SEEDED)} (default 3)")
+    ap.add_argument(
+        "--presets", default=",".join(PRESETS), help="presets to train and evaluate (default: all)"
+    )
     ap.add_argument("--render-only", action="store_true", help="rewrite docs/RESULTS.md from the last JSON")
     args = ap.parse_args(argv)
     saved = REPO / "bench" / "results" / "results_generate.json"
@@ -115,8 +118,9 @@ def main(argv: list[str] | None = None) -> int:
              sum(s.num_frames for s in d2), corpus_frames)  # fmt: skip
 
     shipped = Generator.load(DEFAULT_MODEL).preset.name
-    seeds = {n: range(args.seeds if n in SEEDED else 1) for n in PRESETS}
-    rows = [(n, k) for n in PRESETS for k in seeds[n]]
+    chosen = [get_preset(n).name for n in args.presets.split(",")]
+    seeds = {n: range(args.seeds if n in SEEDED else 1) for n in PRESETS if n in chosen}
+    rows = [(n, k) for n in seeds for k in seeds[n]]
     names = [_name(n, k) for n, k in rows]
     on_d1 = [_train_export(n, d1, work / "kinect_d1", corpus_frames, "Kinect D1", k) for n, k in rows]
     on_corpus = [
@@ -138,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         "corpus_on_corpus": r3,
         "shipped": shipped,
         "seeds": args.seeds,
+        "presets": list(seeds),
         "bas": bas,
     }
     (REPO / "bench" / "results").mkdir(parents=True, exist_ok=True)
@@ -282,10 +287,14 @@ def _goals_table(out: dict[str, Any]) -> str:
             for name, text in _GOAL_TEXT.items():
                 v = g[name]
                 lines.append(
-                    f"| {text} | {label} | {preset} | {v['mean']:.2f}× ({v['min']:.2f}–{v['max']:.2f}) | "
+                    f"| {text} | {label} | {preset} | {v['mean']:.2f}×{_range(v)} | "
                     f"{'**met**' if v['met'] else 'not met'} | {'yes' if v['every_seed'] else 'no'} |"
                 )
     return head + "\n".join(lines) + "\n"
+
+
+def _range(v: dict[str, Any]) -> str:
+    return "" if v["min"] == v["max"] else f" ({v['min']:.2f}–{v['max']:.2f})"
 
 
 def _bas_table(out: dict[str, Any]) -> str:
@@ -339,8 +348,10 @@ def _reading(out: dict[str, Any]) -> str:
         f"- **In its own domain (table 3)** lowest mean FID_k `{_best(r3, 'fid_k')}`, lowest mean FID_g "
         f"`{_best(r3, 'fid_g')}` (floor {r3['floor']['fid_k']:.1f} / {r3['floor']['fid_g']:.1f})."
     )
-    p1 = g1["paper"][0]
     real1 = r1["real_data"]
+    if not {"paper", "dnn", "ae"} <= set(g1):
+        return "\n".join(lines)
+    p1 = g1["paper"][0]
     lines.append(
         "- **The baselines fail the way the paper says they do.** The paper's LSTM-MDN, which samples one "
         f"joint at a time, comes apart within a second (speed {p1['speed']:.1f} torso lengths/s, bone CV "
@@ -356,6 +367,17 @@ def _reading(out: dict[str, Any]) -> str:
         f"{100 * p1['accuracy']:.1f} % while its own dances fall apart."
     )
     return "\n".join(lines)
+
+
+def _not_run(out: dict[str, Any]) -> str:
+    missing = [p for p in PRESETS if p not in out.get("presets", PRESETS)]
+    if not missing:
+        return ""
+    return (
+        f" This run measured {', '.join(f'`{p}`' for p in out['presets'])} only (`--presets`); "
+        f"{', '.join(f'`{p}`' for p in missing)} were not re-run, so they have no rows here (their last "
+        "figures are in this file's git history, measured on the Kinect import of that date)."
+    )
 
 
 def render(out: dict[str, Any]) -> str:
@@ -380,7 +402,7 @@ compares two halves of the real data with each other: FIDs of that size are what
 gives (the model rows compare {r1["settings"]["samples"]} × 20 s of dance with *all* real windows,
 the floor only half with half, which is why a model can land below it). The two candidates for
 shipping, `default` (LSTM-MDN) and `transformer` (causal transformer-MDN), are trained with
-{out.get("seeds", 1)} seeds each; the paper's model and the baselines once.
+{out.get("seeds", 1)} seeds each; the paper's model and the baselines once.{_not_run(out)}
 
 ## 1. Trained on Kinect dancer D1, evaluated on dancer D2
 

@@ -123,9 +123,9 @@ def test_generate_rejects_a_short_prime(cli, tmp_path, tiny_models):
 
 def test_train_rejects_bad_input(cli, tmp_path, tiny_data):
     pytest.importorskip("torch")
-    code, _, err = cli("train", "--preset", "transformer", "--data", tmp_path, "--out", tmp_path / "run")
+    code, _, err = cli("train", "--preset", "gpt", "--data", tmp_path, "--out", tmp_path / "run")
     assert code == 2
-    assert_one_line_error(err, "invalid choice: 'transformer'", "paper")
+    assert_one_line_error(err, "invalid choice: 'gpt'", "paper")
     short = tmp_path / "short"
     short.mkdir()
     save_poses(short / "a.npz", tiny_data[0].slice(0, 20))
