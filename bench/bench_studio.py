@@ -8,7 +8,8 @@ opened in the studio; the page plays it at 1× for ``PLAY_S`` s in Debian's Chro
 viewport 1280×720 (the robot canvas is the page's left two thirds). Frames/s = frames the page
 drew (its requestAnimationFrame loop: 3-D view, stick figure, timeline) per second of wall time,
 per 1-s window; the median window is the figure. Also measured: the script time per frame of each
-view, and the same page with ``?quality=low`` (no antialiasing, device pixel ratio 1).
+view, and the same page with ``?quality=high`` (antialiased at the device pixel ratio; the default
+is low quality on a software renderer such as this one).
 
 Edit: a 5-minute score (50 adavu sections of one adi cycle at 80 bpm) is opened; the page moves a
 section ``EDITS`` times through its own code path (API call, new timeline, redraw) and measures from
@@ -97,6 +98,7 @@ def playback(browser: Any, url: str, query: str) -> dict[str, Any]:
     )
     size = page.evaluate("[document.getElementById('robot').width, document.getElementById('robot').height]")
     frames = page.evaluate("window.__studio.timeline.frames")
+    quality = page.evaluate("window.__studio.quality")
     page.evaluate("window.__studio.seek(100); window.__studio.costs.robot.length = 0")
     page.evaluate("window.__studio.frameTimes.length = 0; window.__studio.play(true)")
     page.wait_for_timeout(PLAY_S * 1000)
@@ -107,6 +109,7 @@ def playback(browser: Any, url: str, query: str) -> dict[str, Any]:
     w = windows(times)
     return {
         "query": query,
+        "quality": quality,
         "renderer": renderer,
         "canvas": size,
         "dance_frames": frames,
@@ -188,7 +191,7 @@ def main() -> None:
             t0 = time.perf_counter()
             results["playback"] = playback(browser, srv.url, "")
             results["open_10min_s"] = time.perf_counter() - t0
-            results["playback_low"] = playback(browser, srv.url, "&quality=low")
+            results["playback_high"] = playback(browser, srv.url, "&quality=high")
             results["empty_page_raf"] = baseline(browser)
             srv.stop()
             srv = StudioServer(StudioOptions(file=score))
@@ -197,7 +200,7 @@ def main() -> None:
             srv.stop()
             browser.close()
     results["load_average"] = [load0, os.getloadavg()[0]]
-    pb, pl, ed = results["playback"], results["playback_low"], results["edit"]
+    pb, ph, ed = results["playback"], results["playback_high"], results["edit"]
     idle = [x for x in ed["idle_ms"] if x >= 0]
     busy = [x for x in ed["busy_ms"] if x >= 0]
     fps_ok = pb["fps_median"] >= GOAL_FPS
@@ -213,8 +216,12 @@ second (3-D view + stick figure + timeline each frame):
 
 | page | median fps | worst 1-s window | script per frame: 3-D / stick / timeline (ms) |
 |---|---|---|---|
-| default (antialiased) | {pb["fps_median"]:.1f} | {pb["fps_min"]:.0f} | {pb["script_ms"].get("robot", 0):.2f} / {pb["script_ms"].get("stick", 0):.2f} / {pb["script_ms"].get("timeline", 0):.2f} |
-| `?quality=low` (no AA, pixel ratio 1) | {pl["fps_median"]:.1f} | {pl["fps_min"]:.0f} | {pl["script_ms"].get("robot", 0):.2f} / {pl["script_ms"].get("stick", 0):.2f} / {pl["script_ms"].get("timeline", 0):.2f} |
+| default (quality chosen: {pb["quality"]}) | {pb["fps_median"]:.1f} | {pb["fps_min"]:.0f} | {pb["script_ms"].get("robot", 0):.2f} / {pb["script_ms"].get("stick", 0):.2f} / {pb["script_ms"].get("timeline", 0):.2f} |
+| `?quality=high` (antialiased, device pixel ratio) | {ph["fps_median"]:.1f} | {ph["fps_min"]:.0f} | {ph["script_ms"].get("robot", 0):.2f} / {ph["script_ms"].get("stick", 0):.2f} / {ph["script_ms"].get("timeline", 0):.2f} |
+
+On a software renderer the page draws without antialiasing at pixel ratio 1 unless asked for
+`?quality=high` (on a GPU it antialiases); while playing, the robot is drawn between the dance's
+frames too (as its controller moves it), so each drawn frame is a new pose.
 
 An empty page's requestAnimationFrame loop ran at {results["empty_page_raf"]:.1f} /s on this host at
 the same time (the ceiling for any page here). The page's own script costs about 1 ms a frame;

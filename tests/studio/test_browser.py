@@ -105,8 +105,23 @@ def test_1_the_page_opens_the_score_and_draws_the_robot(page: Any) -> None:
     _show(page, 4.0, 120)  # mid-natta: the arms are elsewhere
     moved = _robot_pixels(page)
     assert still != moved
+    _show(page, 4.0 + 0.5 / 30, 120)  # half way to frame 121: drawn between the two, as the robot moves
+    assert _robot_pixels(page) != moved
     _show(page, 0.0, 0)
     assert _robot_pixels(page) == still  # the same frame draws the same picture
+
+
+def test_1b_software_webgl_draws_in_low_quality_unless_asked(page: Any, studio: tuple[StudioServer, Path]) -> None:
+    assert "SwiftShader" in page.evaluate("window.__studio.renderer")  # headless Chromium has no GPU
+    assert page.evaluate("window.__studio.quality") == "low"
+    assert "antialiasing" in str(page.locator("#robot").get_attribute("title"))
+    high = page.context.browser.new_page(viewport={"width": 640, "height": 480})
+    try:
+        high.goto(studio[0].url + "&quality=high")
+        high.wait_for_function("window.__studio && window.__studio.ready", timeout=60_000)
+        assert high.evaluate("window.__studio.quality") == "high"
+    finally:
+        high.close()
 
 
 def test_2_play_advances_the_playhead(page: Any) -> None:

@@ -155,3 +155,26 @@ export function keypointBounds(kp: Float32Array): [number, number, number, numbe
   if (!Number.isFinite(x0)) return [-1, -1, 1, 1];
   return [x0, y0, x1, y1];
 }
+
+/** A WebGL renderer that draws on the CPU (no GPU): SwiftShader, llvmpipe, softpipe, Microsoft's
+ * Basic Render Driver. Antialiasing and a high pixel ratio cost it most of its frame rate. */
+export function isSoftwareRenderer(name: string): boolean {
+  return /swiftshader|llvmpipe|softpipe|software|basic render/i.test(name);
+}
+
+export type Quality = "high" | "low";
+
+/** The 3-D view's quality: `?quality=high|low` as asked, else low on a software renderer
+ * (antialiasing off, pixel ratio 1), high elsewhere. */
+export function chooseQuality(asked: string | null, renderer: string): Quality {
+  if (asked === "high" || asked === "low") return asked;
+  return isSoftwareRenderer(renderer) ? "low" : "high";
+}
+
+/** Frame index and the fraction of the way to the next frame at time t (the playback between two
+ * frames of the dance, as the robot's own controller interpolates them). */
+export function framePosition(t: number, fps: number, frames: number): [number, number] {
+  const f = frameAt(t, fps, frames);
+  if (f >= frames - 1) return [f, 0];
+  return [f, Math.min(1, Math.max(0, t * fps - f))];
+}

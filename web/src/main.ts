@@ -3,8 +3,8 @@
 // library as the CLI); the page only draws and asks.
 import "./style.css";
 import { Api, ApiError } from "./api";
-import { activeMarks, editable, frameAt, Player } from "./logic";
-import { RobotView } from "./robot3d";
+import { activeMarks, chooseQuality, type Quality, editable, framePosition, Player } from "./logic";
+import { rendererName, RobotView } from "./robot3d";
 import { StickView } from "./stick";
 import { TimelineView } from "./timeline";
 import type { Rendered, RobotDesc, Timeline } from "./types";
@@ -31,6 +31,9 @@ let needDraw = true;
 const hooks = {
   ready: false,
   rendering: false,
+  /** The WebGL renderer and the 3-D view's quality (low on a software renderer unless ?quality=high). */
+  renderer: "",
+  quality: "high" as Quality,
   renderKey: "",
   frame: 0,
   drawn: 0,
@@ -228,9 +231,10 @@ function frameLoop(now: number): void {
   followAudio(t);
   if (wasPlaying !== player.playing) $("play").textContent = player.playing ? "❚❚ Pause" : "▶ Play";
   if (rendered) {
-    const f = frameAt(t, rendered.meta.fps, rendered.meta.frames);
-    if (f !== shownFrame || needDraw) {
-      robot.setPose(rendered.bodies, f);
+    const [f, frac] = framePosition(t, rendered.meta.fps, rendered.meta.frames);
+    const changed = f !== shownFrame || needDraw;
+    if (changed || player.playing) robot.setPose(rendered.bodies, f, frac); // between frames too, as the robot moves
+    if (changed) {
       robot.highlight(activeMarks(rendered.meta.marks, t));
       const s0 = performance.now();
       stick.draw(rendered.keypoints, f, rendered.meta.keypoint_frame === "normalized", rendered.meta.keypoint_source);
@@ -431,7 +435,12 @@ async function main(): Promise<void> {
   try {
     const [state, d] = await Promise.all([api.state(), api.robot()]);
     desc = d;
-    robot = new RobotView($<HTMLCanvasElement>("robot"), desc, params.get("quality") !== "low");
+    hooks.renderer = rendererName();
+    hooks.quality = chooseQuality(params.get("quality"), hooks.renderer);
+    robot = new RobotView($<HTMLCanvasElement>("robot"), desc, hooks.quality);
+    if (hooks.quality === "low" && params.get("quality") !== "low") {
+      $("robot").title = `software WebGL (${hooks.renderer}): drawn without antialiasing; ?quality=high for it`;
+    }
     robot.controls.addEventListener("change", () => (robot.controlsMoved = true));
     stick = new StickView($<HTMLCanvasElement>("stick"));
     timeline.lower = desc.lower;

@@ -2,7 +2,18 @@
 // frame from the body poses MuJoCo computed on the server. World axes are MuJoCo's (z up).
 import * as THREE from "three";
 import { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
+import type { Quality } from "./logic";
 import type { Geom, RobotDesc } from "./types";
+
+/** The WebGL renderer this browser would use (e.g. "ANGLE (..., SwiftShader driver)"), "" if unknown. */
+export function rendererName(): string {
+  const gl = document.createElement("canvas").getContext("webgl2") ?? document.createElement("canvas").getContext("webgl");
+  if (!gl) return "";
+  const info = gl.getExtension("WEBGL_debug_renderer_info");
+  const name = String(info ? gl.getParameter(info.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER));
+  gl.getExtension("WEBGL_lose_context")?.loseContext();
+  return name;
+}
 
 const MARK_COLOURS: Record<string, number> = {
   collision: 0xff1f1f,
@@ -58,15 +69,18 @@ export class RobotView {
   private materials = new Map<number, { mat: THREE.MeshLambertMaterial; colour: THREE.Color }[]>();
   private lit = new Map<number, string>();
   private target: THREE.Vector3;
+  private tmpV = new THREE.Vector3();
+  private tmpQ = new THREE.Quaternion();
   private distance: number;
 
   constructor(
     canvas: HTMLCanvasElement,
     private desc: RobotDesc,
-    quality = true,
+    quality: Quality = "high",
   ) {
-    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: quality, preserveDrawingBuffer: true, powerPreference: "high-performance" });
-    this.renderer.setPixelRatio(quality ? Math.min(window.devicePixelRatio, 2) : 1);
+    const high = quality === "high";
+    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: high, preserveDrawingBuffer: true, powerPreference: "high-performance" });
+    this.renderer.setPixelRatio(high ? Math.min(window.devicePixelRatio, 2) : 1);
     this.scene.background = new THREE.Color(0x1d2127);
     this.camera = new THREE.PerspectiveCamera(40, 1, 0.01, 50);
     this.camera.up.set(0, 0, 1);
@@ -131,16 +145,23 @@ export class RobotView {
     this.camera.updateProjectionMatrix();
   }
 
-  /** Place every body from frame `frame` of `poses` ((T, nbody, 7) flattened). */
-  setPose(poses: Float32Array, frame: number): void {
+  /** Place every body from frame `frame` of `poses` ((T, nbody, 7) flattened), or `frac` of the
+   * way to the next frame (positions lerped, orientations slerped). */
+  setPose(poses: Float32Array, frame: number, frac = 0): void {
     const n = this.bodies.length;
     const o = frame * n * 7;
     if (o + n * 7 > poses.length) return;
+    const next = frac > 0 && o + 2 * n * 7 <= poses.length;
     for (let b = 0; b < n; b++) {
       const i = o + b * 7;
       const body = this.bodies[b];
       body.position.set(poses[i], poses[i + 1], poses[i + 2]);
       body.quaternion.set(poses[i + 4], poses[i + 5], poses[i + 6], poses[i + 3]);
+      if (next) {
+        const j = i + n * 7;
+        body.position.lerp(this.tmpV.set(poses[j], poses[j + 1], poses[j + 2]), frac);
+        body.quaternion.slerp(this.tmpQ.set(poses[j + 4], poses[j + 5], poses[j + 6], poses[j + 3]), frac);
+      }
     }
   }
 

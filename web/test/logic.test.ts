@@ -1,8 +1,11 @@
 import { describe, expect, it } from "vitest";
 import {
   activeMarks,
+  chooseQuality,
   dropOrder,
   frameAt,
+  framePosition,
+  isSoftwareRenderer,
   gridLines,
   keypointBounds,
   Player,
@@ -131,5 +134,38 @@ describe("keypoint bounds", () => {
     const kp = new Float32Array([0, 0, 1, 2, 3, 1, 100, 100, 0]);
     expect(keypointBounds(kp)).toEqual([0, 0, 2, 3]);
     expect(keypointBounds(new Float32Array([5, 5, 0]))).toEqual([-1, -1, 1, 1]);
+  });
+});
+
+describe("quality of the 3-D view", () => {
+  it("is low on a software renderer unless asked, high on a GPU", () => {
+    const swiftshader = "ANGLE (Google, Vulkan 1.3.0 (SwiftShader Device (Subzero) (0x0000C0DE)), SwiftShader driver)";
+    expect(isSoftwareRenderer(swiftshader)).toBe(true);
+    expect(isSoftwareRenderer("llvmpipe (LLVM 15.0.6, 256 bits)")).toBe(true);
+    expect(isSoftwareRenderer("Microsoft Basic Render Driver")).toBe(true);
+    expect(isSoftwareRenderer("ANGLE (NVIDIA, NVIDIA GeForce RTX 3060 Direct3D11 vs_5_0 ps_5_0)")).toBe(false);
+    expect(isSoftwareRenderer("Apple M2")).toBe(false);
+    expect(chooseQuality(null, swiftshader)).toBe("low");
+    expect(chooseQuality("high", swiftshader)).toBe("high");
+    expect(chooseQuality(null, "Apple M2")).toBe("high");
+    expect(chooseQuality("low", "Apple M2")).toBe("low");
+    expect(chooseQuality("bogus", "Apple M2")).toBe("high");
+  });
+});
+
+describe("framePosition", () => {
+  it("agrees with frameAt and goes from 0 to 1 between two frames", () => {
+    for (const t of [0, 0.01, 0.5, 1 / 30, 3.999, 4.0, 9.99]) {
+      const [f, frac] = framePosition(t, 30, 300);
+      expect(f).toBe(frameAt(t, 30, 300));
+      expect(frac).toBeGreaterThanOrEqual(0);
+      expect(frac).toBeLessThan(1);
+      expect(f + frac).toBeCloseTo(Math.min(t * 30, 299), 6);
+    }
+  });
+  it("holds the last frame and the first", () => {
+    expect(framePosition(100, 30, 300)).toEqual([299, 0]);
+    expect(framePosition(-1, 30, 300)).toEqual([0, 0]);
+    expect(framePosition(0.5, 30, 1)).toEqual([0, 0]);
   });
 });
