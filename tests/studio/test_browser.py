@@ -111,7 +111,9 @@ def test_1_the_page_opens_the_score_and_draws_the_robot(page: Any) -> None:
     assert _robot_pixels(page) == still  # the same frame draws the same picture
 
 
-def test_1b_software_webgl_draws_in_low_quality_unless_asked(page: Any, studio: tuple[StudioServer, Path]) -> None:
+def test_1b_software_webgl_draws_in_low_quality_unless_asked(
+    page: Any, studio: tuple[StudioServer, Path]
+) -> None:
     assert "SwiftShader" in page.evaluate("window.__studio.renderer")  # headless Chromium has no GPU
     assert page.evaluate("window.__studio.quality") == "low"
     assert "antialiasing" in str(page.locator("#robot").get_attribute("title"))
