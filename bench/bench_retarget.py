@@ -37,8 +37,18 @@ FIGURE = Path(__file__).resolve().parent.parent / "docs" / "img" / "retarget_bra
 BONE_ORDER = ("r_upper_arm", "r_forearm", "l_upper_arm", "l_forearm", "shoulders", "head")
 
 
+def _retarget_back(s: Any, cfg: Any, rm: Any, options: dict[str, Any]) -> tuple[Any, Any, float]:
+    """Retarget ``s`` (timed) and the robot's keypoints back: (choreography, keypoints, seconds)."""
+    from robodance.retarget import forward_keypoints, retarget_poses
+
+    t0 = time.perf_counter()
+    chor = retarget_poses(s, cfg, model=rm, **options)
+    seconds = time.perf_counter() - t0
+    return chor, forward_keypoints(cfg, chor.positions, s.fps, model=rm), seconds
+
+
 def _accuracy(seqs: list[Any], robot: str, **options: Any) -> dict[str, Any]:
-    from robodance.retarget import forward_keypoints, load_model, retarget_poses
+    from robodance.retarget import load_model
     from robodance.retarget.head import head_joints
     from robodance.retarget.metrics import bone_angle_errors, summarize
     from robodance.robot.config import load_robot
@@ -48,11 +58,9 @@ def _accuracy(seqs: list[Any], robot: str, **options: Any) -> dict[str, Any]:
     errs: dict[str, list[np.ndarray]] = {}
     frames, seconds = 0, 0.0
     for s in seqs:
-        t0 = time.perf_counter()
-        chor = retarget_poses(s, cfg, model=rm, **options)
-        seconds += time.perf_counter() - t0
+        _chor, back, dt = _retarget_back(s, cfg, rm, options)
+        seconds += dt
         frames += s.num_frames
-        back = forward_keypoints(cfg, chor.positions, s.fps, model=rm)
         for k, v in bone_angle_errors(s, back).items():
             errs.setdefault(k, []).append(v)
     summary = summarize({k: np.concatenate(v) for k, v in errs.items()})
@@ -144,7 +152,7 @@ BRANCH_VARIANTS: dict[str, dict[str, Any]] = {
 def _branches(seqs: list[Any], robot: str) -> dict[str, Any]:
     """Per variant: frames/s, arm-bone median/p90 (deg), the share of frames with any joint
     within ON_LIMIT of a limit, the worst joint's share, and the atlas's decisions."""
-    from robodance.retarget import forward_keypoints, load_model, retarget_poses
+    from robodance.retarget import load_model
     from robodance.retarget.metrics import bone_angle_errors, limit_proximity
     from robodance.robot.config import load_robot
 
@@ -154,11 +162,9 @@ def _branches(seqs: list[Any], robot: str) -> dict[str, Any]:
     for name, opts in BRANCH_VARIANTS.items():
         errs, any_on, per_joint, frames, seconds, switches = [], 0.0, np.zeros(cfg.num_joints), 0, 0.0, 0
         for s in seqs:
-            t0 = time.perf_counter()
-            chor = retarget_poses(s, cfg, model=rm, **opts)
-            seconds += time.perf_counter() - t0
+            chor, back, dt = _retarget_back(s, cfg, rm, opts)
+            seconds += dt
             frames += s.num_frames
-            back = forward_keypoints(cfg, chor.positions, s.fps, model=rm)
             e = bone_angle_errors(s, back)
             errs.append(
                 np.concatenate([e[k] for k in ("r_upper_arm", "r_forearm", "l_upper_arm", "l_forearm")])
