@@ -34,7 +34,14 @@ from robodance.errors import FormatError
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.signal import OneEuroStream
 from robodance.pose.skeleton import MIRROR, index_of
-from robodance.retarget.branches import CANDIDATES, BranchSelector, atlas_costs, distinct_best, find_chains
+from robodance.retarget.branches import (
+    CANDIDATES,
+    BranchSelector,
+    atlas_cost_floor,
+    atlas_costs,
+    distinct_best,
+    find_chains,
+)
 from robodance.retarget.ik import BoneIK, robot_bones
 from robodance.retarget.lifting import BONES, bone_directions, calibrate_lengths, prepare_keypoints
 from robodance.retarget.motion import ServoTracker, TrackerStats
@@ -186,6 +193,12 @@ class CausalRetargeter:
             if self.frames < self._quiet[ci]:
                 continue
             k = list(a.chain.bones)
+            if (
+                cur[ci]
+                <= BRANCH_RATIO * atlas_cost_floor(a, targets[k], act[k], depth=False) + sel.margins[ci]
+            ):
+                self._lost[ci] = 0  # not lost whatever the atlas's best cell costs (most frames)
+                continue
             costs = atlas_costs(a, targets[None, k], act[k], depth=False)[0]
             best = float(costs.min())
             lost = cur[ci] > BRANCH_RATIO * best + sel.margins[ci]

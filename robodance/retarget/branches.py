@@ -159,6 +159,13 @@ class Atlas:
         """(N, K) squared norms of ``weighted`` without the depth rows."""
         return np.asarray(np.sum(self.weighted[..., 1:] ** 2, axis=-1), dtype=np.float64)
 
+    @functools.cached_property
+    def radius(self) -> tuple[float, float]:
+        """The largest norm of a cell's flattened ``weighted`` (with, and without the depth
+        rows), m: bounds the rounding of :func:`atlas_costs`."""
+        return (float(np.sqrt(np.max(self.norms.sum(axis=1), initial=0.0))),
+                float(np.sqrt(np.max(self.image_norms.sum(axis=1), initial=0.0))))  # fmt: skip
+
 
 def _grid(lower: F64, upper: F64, max_samples: int) -> F64:
     """(N, n) cell centres of a grid over the box, about evenly spaced, at most ``max_samples``."""
@@ -266,6 +273,22 @@ def atlas_costs(atlas: Atlas, targets: F64, active: Bool, *, depth: bool = True)
     base = (norms @ a + atlas.prior).astype(np.float32)  # (N,)
     cross = tgt.astype(np.float32) @ (atlas.flat32 if depth else atlas.image32).T  # (T, N)
     return np.asarray(base[None, :] - 2.0 * cross + const[:, None], dtype=np.float32)
+
+
+#: Relative rounding of :func:`atlas_costs` (float32, 64 ulps: sums of a few products each).
+_COST_ROUNDING: Final[float] = 64 * float(np.finfo(np.float32).eps)
+
+
+def atlas_cost_floor(atlas: Atlas, targets: F64, active: Bool, *, depth: bool = True) -> float:
+    """A lower bound of every cell's :func:`atlas_costs` for one frame's ``targets`` (K, 3), from
+    its rounding alone (the exact costs are squared distances, never below 0): a caller that
+    only needs to know whether the best cell is below some cost can skip the atlas when even
+    this bound is not."""
+    tgt = targets * active[:, None]
+    if not depth:
+        tgt = tgt[:, 1:]
+    reach = float(np.sqrt(np.sum(tgt * tgt))) + atlas.radius[0 if depth else 1]
+    return -_COST_ROUNDING * reach * reach
 
 
 def distinct_best(costs: F64, samples: F64, count: int, *, exclude: F64 | None = None) -> list[int]:

@@ -18,13 +18,14 @@ and a robot facing the camera agree when image right is the robot's +y (its left
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
 
-from robodance._types import F64, Bool
+from robodance._types import F64, I64, Bool
 from robodance.errors import FormatError
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import KEYPOINT_NAMES, MIRROR, index_of
@@ -214,16 +215,22 @@ def bone_directions(points: F64, lengths: dict[str, float], bones: tuple[Bone, .
     The in-plane part is the image bone over its calibrated length (clipped to length 1); the
     depth part is ``depth_sign · sqrt(1 − |b|²)`` ("in front" for ``depth_sign = +1``).
     """
+    parents, children = _bone_index(bones)
+    length = np.array([lengths[b.group] for b in bones])[:, None]
+    v = (points[:, children] - points[:, parents]) / length  # (T, B, 2), every bone at once
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    v = np.where(n > 1.0, v / np.maximum(n, 1e-12), v)
     out = np.empty((points.shape[0], len(bones), 3))
-    for k, b in enumerate(bones):
-        p, c = index_of(b.parent), index_of(b.child)
-        v = (points[:, c] - points[:, p]) / lengths[b.group]  # (T, 2)
-        n = np.linalg.norm(v, axis=-1, keepdims=True)
-        v = np.where(n > 1.0, v / np.maximum(n, 1e-12), v)
-        depth = depth_sign * np.sqrt(np.clip(1.0 - np.sum(v * v, axis=-1), 0.0, 1.0))
-        out[:, k, 0] = depth
-        out[:, k, 1:] = v
+    out[..., 0] = depth_sign * np.sqrt(np.clip(1.0 - np.sum(v * v, axis=-1), 0.0, 1.0))
+    out[..., 1:] = v
     return out
+
+
+@functools.lru_cache(maxsize=16)
+def _bone_index(bones: tuple[Bone, ...]) -> tuple[I64, I64]:
+    """The keypoint indices of each bone's parent and child."""
+    return (np.array([index_of(b.parent) for b in bones], dtype=np.int64),
+            np.array([index_of(b.child) for b in bones], dtype=np.int64))  # fmt: skip
 
 
 def robot_frame_3d(poses: PoseSequence, *, mirror: bool = False) -> F64 | None:

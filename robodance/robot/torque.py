@@ -104,7 +104,14 @@ class TorqueBudget:
         """One Newton step on each joint's edge, with the checker's own torque there (its
         Coriolis and centrifugal terms at the segment's mean speed, which the affine model leaves
         out; they matter for heavy, fast arms)."""
+        import mujoco
+
+        m, d, rm = self.model, self.data, self.rm
         out = edge.copy()
+        d.qpos[:] = rm.qpos(q)  # the pose is the same for every edge: set once
+        d.qvel[:] = 0.0
+        d.qacc[:] = 0.0
+        dof = rm.dof_adr
         for j in range(edge.size):
             if not np.isfinite(edge[j]):
                 continue
@@ -112,7 +119,10 @@ class TorqueBudget:
             v[j] = 0.5 * (v_in[j] + edge[j])
             a = a_prev.copy()
             a[j] = (edge[j] - v_in[j]) / dt
-            out[j] = edge[j] - (self.torque(q, v, a)[j] - target[j]) / gain[j]
+            d.qvel[dof] = v
+            d.qacc[dof] = a
+            mujoco.mj_inverse(m, d)
+            out[j] = edge[j] - (float(d.qfrc_inverse[dof[j]]) - target[j]) / gain[j]
         return out
 
     def end_interval(self, q: F64, v_in: F64, dt: float) -> tuple[F64, F64]:
