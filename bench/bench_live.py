@@ -245,6 +245,8 @@ def main() -> None:
     lats = [k["latency_s"] for k in lat["keys"]]
     ratio = float(np.median([r["ratio"] for r in beat["rows"]]))
     soak_rows = sk["rows"]
+    # growth after the first 10 minutes (allocator and caches warm up first)
+    grew = soak_rows[-1]["rss_mib"] - soak_rows[min(9, len(soak_rows) - 1)]["rss_mib"]
     md = [
         "`bench/bench_live.py`: one process, one core, the live source sampled once per 10 ms control tick on a "
         "simulated clock (the play loop's own calls). Dances: the shipped model's, seeds as listed.",
@@ -269,7 +271,8 @@ def main() -> None:
         f"| soak: {sk['seconds'] / 60:.0f} min of live dance in accelerated time | RSS {soak_rows[0]['rss_mib']:.0f} → "
         f"{soak_rows[-1]['rss_mib']:.0f} MiB, margin min {min(r['margin_min'] for r in soak_rows):.2f} s, wall per "
         f"minute {soak_rows[0]['wall_s']:.1f} → {soak_rows[-1]['wall_s']:.1f} s | no growth; 2 h | "
-        f"{'**partly**: ' + str(round(sk['seconds'] / 60)) + ' min run' if sk['seconds'] < 7200 else ''} |",
+        f"{'**partly**: ' + str(round(sk['seconds'] / 60)) + ' min run' if sk['seconds'] < 7200 else verdict(grew < 16.0)}"
+        f"{f' (RSS {grew:+.0f} MiB from minute 10 to the end)' if sk['seconds'] >= 7200 else ''} |",
         "",
         "Accuracy per dance (arm bones, front view, degrees: median / p90; frames/s of one core):",
         "",
@@ -297,12 +300,14 @@ def main() -> None:
         *[f"| {r['bpm']:g} | {r['offline']:.3f} | {r['offline_no_warp']:.3f} | {r['live']:.3f} | {r['ratio']:.2f} |"
           for r in beat["rows"]],
         "",
-        "Soak, per simulated minute:",
+        f"Soak, per simulated minute (every 10th of {len(soak_rows)} shown; all in `live.json`), "
+        f"unchecked samples {sk['stats']['unchecked']}, recoveries {sk['stats']['recoveries']}, "
+        f"peak RSS of the whole bench {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB:",
         "",
         "| minute | RSS MiB | wall s | margin min s | frames held |",
         "|---|---|---|---|---|",
         *[f"| {r['minute']} | {r['rss_mib']:.0f} | {r['wall_s']:.1f} | {r['margin_min']:.2f} | {r['frames_held']} |"
-          for r in soak_rows],
+          for i, r in enumerate(soak_rows) if len(soak_rows) <= 12 or i % 10 == 9 or i == 0],
     ]  # fmt: skip
     write_section("live", "Live dancing (`robodance live`)", "\n".join(md),
                   {"accuracy": acc, "pipeline": pipe, "latency": lat, "bas": beat, "soak": sk,

@@ -338,9 +338,10 @@ def play_ensemble(
     * **Synchronised start.** Every member's ramp into its first pose is planned at its own
       ``ramp_speed``; the shorter ones wait at their present pose first, so that all ramps end on
       the same tick and the dance starts together.
-    * **Same tick.** Each tick sends every member's command back to back before anything is read
-      (:attr:`EnsembleReport.spread` measures it), then lets time pass once, then reads every
-      member.
+    * **Same tick.** Each tick builds every member's goal packet first (clamped, in ticks, framed:
+      :func:`~robodance.backends.base.prepared_send`), then writes them back to back before
+      anything is read (:attr:`EnsembleReport.spread` measures it), then lets time pass once,
+      then reads every member.
     * **One fault stops all.** A fault of any member (a bus error, a hardware error in a state
       read) stops every member by its own stop policy, then is re-raised naming the member.
 
@@ -348,8 +349,10 @@ def play_ensemble(
         step: Called with ``dt`` once per tick instead of each backend's ``advance`` (a shared
             simulation steps once for all); default: every backend's ``advance``.
     """
+    import sys
     import time
 
+    from robodance.backends.base import prepared_send
     from robodance.errors import BusError, RobodanceError
     from robodance.play import NullClock, WallClock, _StopRequest
     from robodance.robot.safety import CommandLimiter, check_start, clamp, plan_ramp
@@ -406,10 +409,16 @@ def play_ensemble(
     def tick(phase: str, targets: list[F64]) -> None:
         nonlocal ticks
         cmds = [lim(tg) for lim, tg in zip(limiters, targets, strict=True)]
-        sent = []
+        sends = []
         for k, (be, c) in enumerate(zip(backends, cmds, strict=True)):
             try:
-                be.send(c)
+                sends.append(prepared_send(be, c))  # every packet built before the first goes out
+            except RobodanceError as e:
+                raise _MemberFault(k, str(e)) from None
+        sent = []
+        for k, go in enumerate(sends):
+            try:
+                go()
             except RobodanceError as e:
                 raise _MemberFault(k, str(e)) from None
             sent.append(time.perf_counter())
@@ -433,6 +442,9 @@ def play_ensemble(
             tels[m.name].append(ticks * dt, phase, c, st.positions)
         ticks += 1
 
+    old_switch = sys.getswitchinterval()
+    if realtime:  # another thread holding the interpreter (a bus, audio) delays a tick by 1 ms at most
+        sys.setswitchinterval(0.001)
     with stopper.installed():
         try:
             for k, (be, h) in enumerate(zip(backends, holds, strict=True)):
@@ -493,6 +505,8 @@ def play_ensemble(
                 tel.event(ticks * dt, "aborted")
             stop_all()
             raise
+        finally:
+            sys.setswitchinterval(old_switch)
         stop_all()
     return EnsembleReport(
         ticks, completed, reason, np.asarray(spread), {n: t.tracking_error() for n, t in tels.items()}, tels

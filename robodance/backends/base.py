@@ -17,6 +17,8 @@ Errors a user can cause (port missing, servo silent, hardware error) raise
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Protocol, Self, runtime_checkable
@@ -26,7 +28,7 @@ import numpy as np
 from robodance._types import F64
 from robodance.robot.config import StopPolicy
 
-__all__ = ["Backend", "Connects", "JointState"]
+__all__ = ["Backend", "Connects", "JointState", "prepared_send"]
 
 
 @dataclass(frozen=True)
@@ -118,3 +120,14 @@ class Connects:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def prepared_send(backend: Backend, positions: F64) -> Callable[[], None]:
+    """``backend.send(positions)`` in two steps: what can be done before the write (clamping,
+    units, the packet) now, where the backend can (its ``prepare``, the Dynamixel backends), and
+    the write when the returned function is called; other backends send then."""
+    prepare = getattr(backend, "prepare", None)
+    if prepare is not None:
+        go: Callable[[], None] = prepare(positions)
+        return go
+    return functools.partial(backend.send, positions)

@@ -291,6 +291,7 @@ def _read_key() -> str:
 
 def run_calibrate(args: argparse.Namespace) -> int:
     from robodance.backends.dynamixel.backend import DynamixelBackend
+    from robodance.backends.dynamixel.backend1 import Dynamixel1Backend
     from robodance.backends.dynamixel.calibration import apply_calibration, from_current_pose, interactive
     from robodance.io import check_output_path
     from robodance.robot.config import list_builtin_robots, load_robot
@@ -316,7 +317,14 @@ def run_calibrate(args: argparse.Namespace) -> int:
         raise UsageError("--jog and --from-current-pose are two ways to calibrate: give one")
     if not args.from_current_pose and not args.jog and _stdin_closed():
         raise UsageError(_NO_STDIN)
-    backend = DynamixelBackend(robot, args.port, baud=args.baud)
+    backend: DynamixelBackend | Dynamixel1Backend
+    if robot.bus.protocol == 1:
+        if args.jog:
+            raise UsageError("--jog is for servos that report no position (the RD-PWM12 board); AX and MX servos "
+                             "report theirs: move them by hand, or use --from-current-pose")  # fmt: skip
+        backend = Dynamixel1Backend(robot, args.port, baud=args.baud)
+    else:
+        backend = DynamixelBackend(robot, args.port, baud=args.baud)
     blind = [j.name for j, m in zip(robot.joints, backend.models, strict=True) if not m.position_feedback]
     if blind and not args.jog:
         raise UsageError(
@@ -326,6 +334,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
             + " would write offsets from that guess: use `robodance calibrate --jog` (arrow keys)"
         )
     if args.jog:
+        assert isinstance(backend, DynamixelBackend)
         return _run_jog(args, robot, backend, out)
     backend.open_checked()
     try:

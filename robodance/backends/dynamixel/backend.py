@@ -240,13 +240,9 @@ class DynamixelBackend(ServoBackend):
         t = np.clip(self.units.to_ticks(q, k), self.min_ticks[k], self.max_ticks[k])
         return [int(v) for v in t]
 
-    def send(self, positions: F64) -> None:
-        if not self._armed:
-            raise BusError("goal sent before arm(): refusing (torque is off)")
+    def _goal_item(self) -> tuple[int, int]:
         item = self.servos.item(Reg.GOAL_POSITION)
-        self.bus.sync_write(
-            item.address, item.size, dict(zip(self.ids, self._goal_ticks(positions), strict=True))
-        )
+        return item.address, item.size
 
     def advance(self, dt: float) -> None:
         """Hardware moves in real time; the loop calls this before it waits for the next tick,
@@ -309,15 +305,8 @@ class DynamixelBackend(ServoBackend):
         """(J,) Present Position in ticks, one group read."""
         return [int(v) for v in self._read_present()[0]]
 
-    def torque_off(self) -> list[int]:
-        """Torque off on every servo (each write acknowledged); returns the IDs that had it on."""
-        on = []
-        for dxl_id, spec in zip(self.ids, self.models, strict=True):
-            if self.bus.read(dxl_id, spec[Reg.TORQUE_ENABLE]):
-                on.append(dxl_id)
-                self.bus.write(dxl_id, spec[Reg.BUS_WATCHDOG], 0)
-                self.bus.write(dxl_id, spec[Reg.TORQUE_ENABLE], 0)
-        return on
+    def _before_torque_off(self, dxl_id: int, spec: ModelSpec) -> None:
+        self.bus.write(dxl_id, spec[Reg.BUS_WATCHDOG], 0)
 
     def present_positions(self) -> F64:
         """(J,) rad, one group read (used by calibration and the hold stop)."""

@@ -195,12 +195,9 @@ class Dynamixel1Backend(ServoBackend):
         self._stopped = None
         log.info("torque on (Protocol 1.0: no Bus Watchdog)")
 
-    def send(self, positions: F64) -> None:
-        if not self._armed:
-            raise BusError("goal sent before arm(): refusing (torque is off)")
+    def _goal_item(self) -> tuple[int, int]:
         item = self.models[0][Reg.GOAL_POSITION]
-        ticks = self._goal_ticks(positions)
-        self.bus.sync_write(item.address, item.size, dict(zip(self.ids, ticks, strict=True)))
+        return item.address, item.size
 
     def _read_block(self, address: int, size: int) -> dict[int, bytes]:
         """``size`` bytes at ``address`` of every servo: one BULK_READ (MX), else a READ each."""
@@ -252,11 +249,13 @@ class Dynamixel1Backend(ServoBackend):
             }
         self._ticks += 1
 
-    def present_positions(self) -> F64:
+    def present_ticks(self) -> list[int]:
+        """(J,) Present Position in ticks (a Bulk Read on MX, a read each on AX)."""
         data = self._read_block(_POS, 2)
-        return self.units.to_rad(
-            np.array([int.from_bytes(data[i], "little") for i in self.ids], dtype=np.float64)
-        )
+        return [int.from_bytes(data[i], "little") for i in self.ids]
+
+    def present_positions(self) -> F64:
+        return self.units.to_rad(np.array(self.present_ticks(), dtype=np.float64))
 
     # --- stop, close ----------------------------------------------------------------------------
 

@@ -6,7 +6,9 @@ control table (limits, profile or Moving Speed, watchdog, group reads) stays in 
 
 from __future__ import annotations
 
+import functools
 import logging
+from collections.abc import Callable
 from typing import ClassVar
 
 from robodance._types import F64
@@ -90,6 +92,41 @@ class ServoBackend(Connects):
             temperatures=self._slow["temperatures"],
             errors=errors,
         )
+
+    def send(self, positions: F64) -> None:
+        self.prepare(positions)()
+
+    def prepare(self, positions: F64) -> Callable[[], None]:
+        """:meth:`send` in two steps: the goal packet built now (clamped again, in ticks, as the
+        SDK's Sync Write group builds it), written when the returned function is called (an
+        ensemble builds every robot's goals first, then writes them back to back)."""
+        if not self._armed:
+            raise BusError("goal sent before arm(): refusing (torque is off)")
+        address, size = self._goal_item()
+        ticks = self._goal_ticks(positions)
+        packet = self.bus.sync_write_packet(address, size, dict(zip(self.ids, ticks, strict=True)))
+        return functools.partial(self.bus.write_packet, packet, "sending the goal positions")
+
+    def torque_off(self) -> list[int]:
+        """Torque off on every servo (each write acknowledged); returns the IDs that had it on."""
+        on = []
+        for dxl_id, spec in zip(self.ids, self.models, strict=True):
+            if self.bus.read(dxl_id, spec[Reg.TORQUE_ENABLE]):
+                on.append(dxl_id)
+                self._before_torque_off(dxl_id, spec)
+                self.bus.write(dxl_id, spec[Reg.TORQUE_ENABLE], 0)
+        return on
+
+    def _before_torque_off(self, dxl_id: int, spec: ModelSpec) -> None:
+        """What a protocol writes before torque goes off (2.0: the Bus Watchdog cleared)."""
+
+    def _goal_item(self) -> tuple[int, int]:
+        """Address and size of Goal Position in the servos' control table."""
+        raise NotImplementedError
+
+    def _goal_ticks(self, q: F64) -> list[int]:
+        """Goal ticks of every servo for angles ``q`` (J,) rad, clamped."""
+        raise NotImplementedError
 
     def _wrong_protocol(self, robot: RobotConfig) -> str:
         return f"{robot.path}: [bus] protocol {robot.bus.protocol}: this backend speaks Protocol {self.PROTOCOL:.1f}"

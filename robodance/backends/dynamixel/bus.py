@@ -113,6 +113,20 @@ class ReadResult:
         return bool(self.error & ALERT)
 
 
+class _Capture:
+    """Stands in for the SDK's port while it builds a packet: keeps the bytes it would write."""
+
+    is_using = False
+    packet = b""
+
+    def clearPort(self) -> None:  # the SDK port's names
+        pass
+
+    def writePort(self, packet: list[int]) -> int:
+        self.packet = bytes(packet)
+        return len(packet)
+
+
 class DxlBus:
     """One serial port with Dynamixel servos on it (Protocol 2.0).
 
@@ -359,6 +373,14 @@ class DxlBus:
 
     def sync_write(self, address: int, size: int, values: dict[int, int]) -> None:
         """SYNC_WRITE ``size`` bytes at ``address`` to each ``{id: value}`` (no answer expected)."""
+        self.write_packet(
+            self.sync_write_packet(address, size, values), f"sending SYNC_WRITE to address {address}"
+        )
+
+    def sync_write_packet(self, address: int, size: int, values: dict[int, int]) -> bytes:
+        """The SYNC_WRITE packet of :meth:`sync_write`, as the SDK's group builds it, not sent:
+        :meth:`write_packet` sends it (several robots' goals built first, then written back to
+        back)."""
         key = (address, size)
         group = self._writers.get(key)
         if group is None:
@@ -367,11 +389,26 @@ class DxlBus:
         mask = (1 << (8 * size)) - 1
         for dxl_id, value in values.items():
             group.addParam(dxl_id, list((int(value) & mask).to_bytes(size, "little")))
-        with self._io(f"sending SYNC_WRITE to address {address}"):
-            group.port = self._port
+        capture = _Capture()
+        group.port = capture
+        try:
             result = group.txPacket()
-        if result != sdk.COMM_SUCCESS:
-            raise BusError(f"could not send SYNC_WRITE on {self.where()}: {self._comm(result)}")
+        finally:
+            group.port = self._port
+        if result != sdk.COMM_SUCCESS or not capture.packet:
+            raise BusError(f"could not build SYNC_WRITE for {self.where()}: {self._comm(result)}")
+        return capture.packet
+
+    def write_packet(self, packet: bytes, what: str = "sending a packet") -> None:
+        """Write a packet built before (no answer expected)."""
+        with self._io(what):
+            assert self._port is not None
+            self._port.clearPort()
+            written = self._port.writePort(packet)
+        if written != len(packet):
+            raise BusError(
+                f"could not send {len(packet)} bytes on {self.where()} ({what}): {written} written"
+            )
 
     def sync_read(self, address: int, size: int, ids: Sequence[int]) -> dict[int, ReadResult]:
         """SYNC_READ: one status packet per servo. Servos that did not answer map to ``data=None``."""

@@ -14,12 +14,16 @@ Checks, each a :class:`Check` with a verdict and, when something is wrong, what 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from robodance.backends.dynamixel.common import format_ids, latency_timer, no_servo_answered
 from robodance.backends.dynamixel.protocol import HardwareError
-from robodance.backends.dynamixel.tables import Reg, load_model, model_by_number
+from robodance.backends.dynamixel.protocol1 import Error1
+from robodance.backends.dynamixel.tables import ModelSpec, Reg, load_model, model_by_number
 from robodance.robot.config import RobotConfig
+
+if TYPE_CHECKING:
+    from robodance.backends.dynamixel.bus import DxlBus
 
 __all__ = ["Check", "DoctorReport", "run_doctor"]
 
@@ -58,10 +62,13 @@ class DoctorReport:
 def run_doctor(
     robot: RobotConfig, port: str, *, baud: int | None = None, reboot: bool = False
 ) -> DoctorReport:
-    """Check the bus of ``robot`` on ``port``. Opens the port, moves nothing, writes nothing
-    (except a REBOOT of servos with a hardware error when ``reboot``)."""
+    """Check the bus of ``robot`` on ``port``, in the protocol its config names. Opens the port,
+    moves nothing, writes nothing (except a REBOOT of servos with a hardware error when
+    ``reboot``; Protocol 1.0 servos have none: the report says to power-cycle them)."""
     from robodance.backends.dynamixel.bus import DxlBus
+    from robodance.backends.dynamixel.bus1 import DxlBus1
 
+    one = robot.bus.protocol == 1
     rep = DoctorReport()
     lat = latency_timer(port)
     rep.add("serial latency", "warn" if lat.ms is not None and lat.ms > 2 else "ok", lat.advice())
@@ -69,7 +76,7 @@ def run_doctor(
     missing: list[int] = []
     wrong: list[int] = []
     others: list[int] = []
-    with DxlBus(port, baud or robot.bus.baud) as bus:
+    with (DxlBus1 if one else DxlBus)(port, baud or robot.bus.baud) as bus:
         for j in robot.joints:
             label = f"servo {j.servo_id} ({j.name})"
             spec = load_model(j.servo_model)
@@ -91,8 +98,14 @@ def run_doctor(
                     f"answers as {other.name if other else f'model {number}'}, config says {spec.name}",
                 )  # fmt: skip
                 continue
-            hw = bus.read(j.servo_id, spec[Reg.HARDWARE_ERROR_STATUS])
-            if hw and reboot:
+            if one:  # no Hardware Error Status: the error bits of every status packet
+                hw, describe = _faults1(bus, j.servo_id, spec), Error1.describe
+            else:
+                hw, describe = bus.read(j.servo_id, spec[Reg.HARDWARE_ERROR_STATUS]), HardwareError.describe
+            if hw and reboot and one:
+                rep.add(label, "fail", f"hardware error {describe(hw)} (0x{hw:02X}): Protocol 1.0 servos have no "
+                                       "REBOOT; power-cycle it")  # fmt: skip
+            elif hw and reboot:
                 bus.reboot(j.servo_id)
                 hw_after = bus.read(j.servo_id, spec[Reg.HARDWARE_ERROR_STATUS])
                 rep.add(
@@ -101,7 +114,9 @@ def run_doctor(
                     if not hw_after else f"hardware error {HardwareError.describe(hw_after)} persists after REBOOT",
                 )  # fmt: skip
                 hw = hw_after
-            volts = bus.read(j.servo_id, spec[Reg.PRESENT_INPUT_VOLTAGE]) * 0.1
+            volts = (
+                bus.read(j.servo_id, spec[Reg.PRESENT_VOLTAGE if one else Reg.PRESENT_INPUT_VOLTAGE]) * 0.1
+            )
             vmin = bus.read(j.servo_id, spec[Reg.MIN_VOLTAGE_LIMIT]) * 0.1
             vmax = bus.read(j.servo_id, spec[Reg.MAX_VOLTAGE_LIMIT]) * 0.1
             temp = bus.read(j.servo_id, spec[Reg.PRESENT_TEMPERATURE])
@@ -115,8 +130,8 @@ def run_doctor(
             )
             issues: list[tuple[Verdict, str]] = []
             if hw and not reboot:
-                issues.append(("fail", f"hardware error: {HardwareError.describe(hw)} (0x{hw:02X}); "
-                                       "power-cycle it or run doctor with --reboot"))  # fmt: skip
+                fix = "power-cycle it" if one else "power-cycle it or run doctor with --reboot"
+                issues.append(("fail", f"hardware error: {describe(hw)} (0x{hw:02X}); {fix}"))
             if not vmin <= volts <= vmax:
                 issues.append(
                     ("fail", f"input voltage {volts:.1f} V outside its limits {vmin:.1f}-{vmax:.1f} V")
@@ -133,13 +148,23 @@ def run_doctor(
                 # servo waits n times that (e-Manual, X-series control table, address 9).
                 n = len(robot.joints)
                 issues.append(("warn", f"return delay {rdt * 2} µs, not the config's {robot.bus.return_delay} µs: "
-                                       f"replies wait {n * rdt * 2 / 1000:.1f} ms per Sync Read of the {n} servos; "
+                                       f"replies wait {n * rdt * 2 / 1000:.1f} ms per "
+                                       f"{'round of reads' if one else 'Sync Read'} of the {n} servos; "
                                        "the next play writes the config's value"))  # fmt: skip
+            if one:
+                issues += _shutdown1(bus, j.servo_id, spec)
             if not issues:
                 rep.add(label, "ok", base)
             else:
                 worst: Verdict = "fail" if any(v == "fail" for v, _ in issues) else "warn"
                 rep.add(label, worst, base + "; " + "; ".join(t for _, t in issues))
+        if one:
+            rep.add(
+                "host stall", "warn",
+                "Protocol 1.0 servos have no Bus Watchdog: if this computer stalls mid-dance they hold the last "
+                "goal (torque limited to each joint's max_torque, speed to max_speed); keep the servo power "
+                "switch at hand",
+            )  # fmt: skip
         blind = [j for j in robot.joints if not load_model(j.servo_model).position_feedback]
         if blind:
             rep.add(
@@ -190,3 +215,30 @@ def _hint(
 
 def _servos(ids: list[int]) -> str:
     return f"{'servos' if len(ids) > 1 else 'servo'} {format_ids(ids)}"
+
+
+def _faults1(bus: DxlBus, dxl_id: int, spec: ModelSpec) -> int:
+    """A Protocol 1.0 servo's fault bits now (input voltage, overheating, overload, ...): the
+    error byte of its answer to a read (the servo repeats them in every status packet)."""
+    from robodance.backends.dynamixel.bus1 import DxlBus1
+
+    assert isinstance(bus, DxlBus1)
+    bus.read(dxl_id, spec[Reg.PRESENT_POSITION])
+    return bus.faults.get(dxl_id, 0)
+
+
+def _shutdown1(bus: DxlBus, dxl_id: int, spec: ModelSpec) -> list[tuple[Verdict, str]]:
+    """A warning where the servo would not turn its torque off on overload or overheating
+    (Shutdown, address 18) or its torque is limited to nothing (Torque Limit, 34: 0 after a
+    shutdown until written again)."""
+    from robodance.backends.dynamixel.backend1 import SHUTDOWN_BITS
+
+    out: list[tuple[Verdict, str]] = []
+    shut = bus.read(dxl_id, spec[Reg.SHUTDOWN])
+    if shut & SHUTDOWN_BITS != SHUTDOWN_BITS:
+        out.append(("warn", f"Shutdown (18) is 0x{shut:02X}: it would not cut torque on "
+                            f"{Error1.describe(SHUTDOWN_BITS & ~shut)}; the next play sets those bits"))  # fmt: skip
+    if bus.read(dxl_id, spec[Reg.TORQUE_LIMIT]) == 0:
+        out.append(("warn", "Torque Limit (34) is 0 (after a shutdown): it holds no torque until the next play "
+                            "writes its limit"))  # fmt: skip
+    return out
