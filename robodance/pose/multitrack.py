@@ -67,7 +67,15 @@ from robodance.pose.skeleton import (
 )
 from robodance.pose.tracking import person_features
 
-__all__ = ["MultiTrackParams", "Track", "TrackSet", "body_proportions", "rank_people", "track_people"]
+__all__ = [
+    "MultiTrackParams",
+    "Track",
+    "TrackSet",
+    "body_proportions",
+    "join_split_people",
+    "rank_people",
+    "track_people",
+]
 
 log = logging.getLogger(__name__)
 
@@ -365,6 +373,51 @@ def _update(
         tr.shapes.append(shape)
     if tr.hits >= prm.confirm_hits:
         tr.confirmed = True
+
+
+#: COCO-18 hips, knees and ankles: the part OpenPose now and then parses as a person of its own.
+_LEGS = np.array([8, 9, 10, 11, 12, 13])
+_UPPER = np.array([k for k in range(_K) if k not in _LEGS])
+_NECK, _R_SHOULDER, _L_SHOULDER, _R_HIP, _L_HIP = 1, 2, 5, 8, 11
+
+
+def join_split_people(people: F64) -> tuple[F64, int]:
+    """One frame's (P, 18, 3) detections with OpenPose's split bodies joined: a person with only
+    an upper body (neck and shoulders seen, no leg point) and one with only legs (a hip seen, no
+    upper point) whose hips lie where that upper body's would (below the neck by 0.6-2.5
+    shoulder widths, within 0.8 to the side) are one person, parsed in two. Returns the frame
+    (the joined person in the upper one's place, the legs removed) and how many were joined."""
+    kp = np.asarray(people, dtype=np.float64)
+    if len(kp) < 2:
+        return kp, 0
+    seen = kp[..., 2] > 0
+    upper_only = seen[:, _UPPER].any(axis=1) & ~seen[:, _LEGS].any(axis=1)
+    upper_only &= seen[:, _NECK] & seen[:, _R_SHOULDER] & seen[:, _L_SHOULDER]
+    legs_only = seen[:, _LEGS].any(axis=1) & ~seen[:, _UPPER].any(axis=1) & (seen[:, _R_HIP] | seen[:, _L_HIP])
+    pairs = []
+    for i in np.flatnonzero(upper_only):
+        width = float(np.linalg.norm(kp[i, _R_SHOULDER, :2] - kp[i, _L_SHOULDER, :2]))
+        if width <= 0:
+            continue
+        for j in np.flatnonzero(legs_only):
+            hips = [h for h in (_R_HIP, _L_HIP) if seen[j, h]]
+            centre = kp[j, hips, :2].mean(axis=0)
+            down = (centre[1] - kp[i, _NECK, 1]) / width
+            side = abs(centre[0] - kp[i, _NECK, 0]) / width
+            if 0.6 <= down <= 2.5 and side <= 0.8:
+                pairs.append((abs(down - 1.25) + side, int(i), int(j)))
+    out = kp.copy()
+    used: set[int] = set()
+    drop: list[int] = []
+    for _, up, legs in sorted(pairs):
+        if up in used or legs in used:
+            continue
+        used |= {up, legs}
+        out[up, _LEGS] = kp[legs, _LEGS]
+        drop.append(legs)
+    if not drop:
+        return kp, 0
+    return np.delete(out, drop, axis=0), len(drop)
 
 
 def track_people(frames: Sequence[F64], params: MultiTrackParams | None = None) -> TrackSet:

@@ -21,7 +21,7 @@ import numpy as np
 
 from robodance.errors import FormatError, UsageError
 from robodance.io import PathLike
-from robodance.pose.multitrack import MultiTrackParams, rank_people, track_people
+from robodance.pose.multitrack import MultiTrackParams, join_split_people, rank_people, track_people
 from robodance.pose.openpose import Skeleton, infer_image_size, read_openpose_folder
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import NUM_KEYPOINTS
@@ -56,6 +56,10 @@ def read_openpose_people(
     of = read_openpose_folder(folder, skeleton, fps)
     d, frames, first, sidecar, model = of.folder, of.frames, of.first, of.sidecar, of.model
     t = len(frames)
+    joined = [join_split_people(f) for f in frames]  # OpenPose's bodies parsed in two, made one
+    frames = [f for f, _ in joined]
+    if n_joined := sum(n for _, n in joined):
+        log.info("%s: joined %d bodies OpenPose had split into an upper body and legs", d, n_joined)
     result = track_people(frames, tracking)
     ranked = rank_people(result)
     if not ranked:
