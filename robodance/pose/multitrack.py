@@ -393,7 +393,9 @@ def join_split_people(people: F64) -> tuple[F64, int]:
     seen = kp[..., 2] > 0
     upper_only = seen[:, _UPPER].any(axis=1) & ~seen[:, _LEGS].any(axis=1)
     upper_only &= seen[:, _NECK] & seen[:, _R_SHOULDER] & seen[:, _L_SHOULDER]
-    legs_only = seen[:, _LEGS].any(axis=1) & ~seen[:, _UPPER].any(axis=1) & (seen[:, _R_HIP] | seen[:, _L_HIP])
+    legs_only = (
+        seen[:, _LEGS].any(axis=1) & ~seen[:, _UPPER].any(axis=1) & (seen[:, _R_HIP] | seen[:, _L_HIP])
+    )
     pairs = []
     for i in np.flatnonzero(upper_only):
         width = float(np.linalg.norm(kp[i, _R_SHOULDER, :2] - kp[i, _L_SHOULDER, :2]))
