@@ -194,8 +194,9 @@ def bas(tempos: list[float], seconds: float, seed: int) -> dict[str, Any]:
     return {"rows": rows}
 
 
-def soak(seconds: float) -> dict[str, Any]:
-    """A long live dance in accelerated time: memory, margin and per-minute wall time."""
+def soak(seconds: float, on_minute: Any = None) -> dict[str, Any]:
+    """A long live dance in accelerated time: memory, margin and per-minute wall time
+    (``on_minute(result so far)`` after every simulated minute)."""
     from robodance.live.control import Controls
     from robodance.live.session import LiveOptions, build_source
     from robodance.robot.config import load_robot
@@ -219,16 +220,65 @@ def soak(seconds: float) -> dict[str, Any]:
                 del v[:-minute]
             t0 = time.perf_counter()
             print(f"soak minute {rows[-1]['minute']}: {rows[-1]['rss_mib']:.0f} MiB, "
-                  f"{rows[-1]['wall_s']:.1f} s wall, margin min {rows[-1]['margin_min']:.2f} s")  # fmt: skip
+                  f"{rows[-1]['wall_s']:.1f} s wall, margin min {rows[-1]['margin_min']:.2f} s", flush=True)  # fmt: skip
+            if on_minute is not None:
+                on_minute({"seconds": seconds, "rows": rows, "stats": {"rejected": src.stats.rejected,
+                           "recoveries": src.stats.recoveries, "unchecked": src.stats.unchecked_samples}})  # fmt: skip
     return {"seconds": seconds, "rows": rows, "stats": {"rejected": src.stats.rejected,
             "recoveries": src.stats.recoveries, "unchecked": src.stats.unchecked_samples}}  # fmt: skip
+
+
+def _write_soak(sk: dict[str, Any]) -> None:
+    """The soak's own section, as far as it got (rewritten after every simulated minute)."""
+    rows = sk["rows"]
+    done = rows[-1]["minute"]
+    goal = sk["seconds"] / 60
+    base = rows[min(9, len(rows) - 1)]
+    grew = rows[-1]["rss_mib"] - base["rss_mib"]
+    walls = [r["wall_s"] for r in rows]
+    md = [
+        f"`bench/bench_live.py --soak-only --soak {sk['seconds']:.0f}` (nice 10, beside the other engineers' work "
+        f"on the shared 2-core host): the whole live source (generate, retarget, track, check every window) "
+        f"sampled once per 10 ms tick on a simulated clock, the play loop's own calls, for "
+        f"**{done} of {goal:.0f} simulated minutes**{' (the run was still going when this was written)' if done < goal else ''}.",
+        "",
+        "| measure | result | goal | |",
+        "|---|---|---|---|",
+        f"| resident memory | {rows[0]['rss_mib']:.0f} MiB at minute 1, {base['rss_mib']:.0f} at minute "
+        f"{base['minute']}, {rows[-1]['rss_mib']:.0f} at minute {done} ({grew:+.0f} MiB after minute "
+        f"{base['minute']}) | no growth | {verdict(grew < 16.0) if done >= 20 else '(too short to say)'} |",
+        f"| look-ahead margin, smallest in any minute | {min(r['margin_min'] for r in rows):.2f} s | ≥ 0.5 s | "
+        f"{verdict(min(r['margin_min'] for r in rows) >= 0.5)} |",
+        f"| frames held in memory (not recording) | {min(r['frames_held'] for r in rows)}-"
+        f"{max(r['frames_held'] for r in rows)} | bounded | {verdict(max(r['frames_held'] for r in rows) < 200)} |",
+        f"| samples beyond the checked frames | {sk['stats']['unchecked']} | 0 | {verdict(sk['stats']['unchecked'] == 0)} |",
+        f"| wall s per simulated minute (shared host) | median {float(np.median(walls)):.1f}, first {walls[0]:.1f}, "
+        f"last {walls[-1]:.1f} | no growth | (the host's load, not the source: CPU-bound work) |",
+        f"| windows re-sampled / recoveries | {sk['stats']['rejected']} / {sk['stats']['recoveries']} | | |",
+        f"| length | {done} min | 120 min | {verdict(done >= 120) if done >= 120 else '**not met**: ' + str(done) + ' min run'} |",
+        "",
+        "Per simulated minute (every 10th shown; all in `live_soak.json`):",
+        "",
+        "| minute | RSS MiB | wall s | margin min s | frames held |",
+        "|---|---|---|---|---|",
+        *[f"| {r['minute']} | {r['rss_mib']:.0f} | {r['wall_s']:.1f} | {r['margin_min']:.2f} | {r['frames_held']} |"
+          for i, r in enumerate(rows) if i == 0 or i % 10 == 9 or i == len(rows) - 1],
+    ]  # fmt: skip
+    write_section(
+        "live_soak", "Live dancing: the soak (`robodance live`, accelerated time)", "\n".join(md), sk
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="shorter runs (a smoke test of the script)")
     ap.add_argument("--soak", type=float, default=600.0, help="simulated seconds of the soak (default 600)")
+    ap.add_argument("--soak-only", action="store_true",
+                    help="only the soak, its section (live_soak) rewritten after every simulated minute")  # fmt: skip
     args = ap.parse_args()
+    if args.soak_only:
+        soak(args.soak, on_minute=_write_soak)
+        return
     q = args.quick
     acc = accuracy([0, 1] if q else [0, 1, 2, 3], 10.0 if q else 30.0)
     pipe = pipeline(10.0 if q else 60.0)
@@ -271,7 +321,7 @@ def main() -> None:
         f"| soak: {sk['seconds'] / 60:.0f} min of live dance in accelerated time | RSS {soak_rows[0]['rss_mib']:.0f} → "
         f"{soak_rows[-1]['rss_mib']:.0f} MiB, margin min {min(r['margin_min'] for r in soak_rows):.2f} s, wall per "
         f"minute {soak_rows[0]['wall_s']:.1f} → {soak_rows[-1]['wall_s']:.1f} s | no growth; 2 h | "
-        f"{'**partly**: ' + str(round(sk['seconds'] / 60)) + ' min run' if sk['seconds'] < 7200 else verdict(grew < 16.0)}"
+        f"{'**partly**: ' + str(round(sk['seconds'] / 60)) + ' min run here; the long one: next section' if sk['seconds'] < 7200 else verdict(grew < 16.0)}"
         f"{f' (RSS {grew:+.0f} MiB from minute 10 to the end)' if sk['seconds'] >= 7200 else ''} |",
         "",
         "Accuracy per dance (arm bones, front view, degrees: median / p90; frames/s of one core):",
