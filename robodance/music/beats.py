@@ -313,14 +313,18 @@ def track_beats(
     times = frames / fps
     times, _found = tracker.refine_to_starts(y, sr, times, np.interp(times, path.times, 60.0 / path.bpm))
     bass, broad, both = tracker.accent_envelopes(y, sr, HOP, onset.shape[0])
-    # The fold's bins are centred where a stroke's rise shows in the envelopes: a frame (11.6 ms)
-    # after its start.
-    c0, s0, _scores = tracker.fold_phase(times + 1.0 / fps, broad + bass, both, fps, template, all_weight=0.3)
-    if s0:  # the grid sat off the beat: move it by the fraction of a beat the fold says
-        x = np.arange(s0 / tracker.FOLD_BINS, times.size - 1 + 1e-9, 1.0)
-        times = np.interp(x, np.arange(times.size), times)
-        # c0 counts from the old first beat; the new first beat is s0/FOLD_BINS of a beat after it
+    # The folds' bins are centred where a stroke's rise shows in the envelopes: a frame (11.6 ms)
+    # after its start. First the sub-beat phase, cycle by cycle, from the bass strokes on the
+    # thala's sam and anga starts; then, on whole beats, which beat is the sam.
+    shift = tracker.subbeat_phase(times + 1.0 / fps, bass, fps, template)
+    if np.any(shift != 0):  # the grid sat off the beat (in some cycles): move those beats
+        log.debug("%s: grid moved off the programme's phase in %d of %d beats", audio.name,
+                  int(np.count_nonzero(shift)), shift.size)  # fmt: skip
+        times = tracker.shift_grid(times, shift)
+        times = times[(times >= 0) & (times < audio.duration)]
         times, _found = tracker.refine_to_starts(y, sr, times, np.interp(times, path.times, 60.0 / path.bpm))
+    c0, _s0, _scores = tracker.fold_phase(times + 1.0 / fps, broad + bass, both, fps, template, all_weight=0.1,
+                                          whole_beats=True)  # fmt: skip
     positions = (np.arange(times.size) - c0) % th.beats
     sections = _sections(path, times, audio.duration)
     graded = tracker.assess(onset, fps, np.rint(times * fps).astype(np.int64), path, sections)

@@ -31,11 +31,22 @@ The method is a **tempogram with a cycle-aware dynamic programme**, in four pass
    it). A mridangam's combined stroke swells for 20-40 ms; its steepest rise is late, its start is
    not. Beats with no stroke (a rest) keep the programme's time, corrected by the median lag the
    snapped ones showed.
-4. **Cycle phase** (:func:`fold_phase`). The onset and combined-stroke envelopes are folded onto
-   the cycle, 12 bins a beat, keeping the lower quartile over cycles (the sam is struck in every
-   cycle, a phrase's accent comes and goes); the best rotation of the thala's template gives the
-   sam and, where it is a quarter, third or half beat off the grid, moves the grid there (then
-   pass 3 again).
+4. **Beat phase, then cycle phase** (:func:`subbeat_phase`, :func:`fold_phase`). The programme's
+   grid has the right tempo but may sit a quarter, third or half beat off: syncopated phrases put
+   their accents between the beats, and at laya 4 the onsets are as strong on every quarter beat
+   (the test set's adi at 96 BPM: a quarter beat early for 33 s, then sliding to the half beat).
+   The *thoppi* decides: the bass onsets are folded onto the grid cycle by cycle (12 bins a
+   beat), and each cycle scores every metrical displacement by the bass on the whole beats of
+   the thala's sam and anga starts (``tham``, ``thom``, ``dheem``: the bass head marks the
+   thala, the treble head plays the syncopation). A Viterbi path through the cycles (a change of
+   displacement costs about two cycles of clear bass evidence, since a single cycle can mislead:
+   a phrase ending on ``thom`` between the beats; the grid's own phase is kept unless the bass
+   says otherwise) gives each cycle's displacement, so a grid that slid in
+   mid-song is put back section by section, and one locked off-beat after an alapana is moved
+   as a whole. Then (pass 3 again) the combined-stroke envelope is folded onto the corrected
+   grid, keeping the lower quartile over cycles (the sam is struck in every cycle, a phrase's
+   accent comes and goes), and the best rotation of the thala's template *by whole beats* gives
+   the sam.
 
 **Confidence and alternatives** (:func:`assess`). Per section: *clarity* (the normalised
 autocorrelation at the chosen period; white noise has about 0), the *octave margin* (the chosen
@@ -64,6 +75,8 @@ __all__ = [
     "cycle_dp",
     "local_salience",
     "refine_to_starts",
+    "shift_grid",
+    "subbeat_phase",
     "tempo_path",
 ]
 
@@ -87,6 +100,13 @@ CLEAR: Final[float] = 0.15
 STEADY: Final[tuple[float, float]] = (0.65, 0.8)
 #: Across cycles the fold keeps this quantile of each bin (fold_phase).
 FOLD_QUANTILE: Final[float] = 0.25
+#: Sub-beat phase (subbeat_phase): the cost of a change of the grid's displacement between cycles
+#: and the bonus a cycle of the grid's own phase gets per accented beat (sam, anga start), in
+#: units of the bass fold's score (bass onsets scaled to their 99th percentile: a stroke on the
+#: thoppi scores about 0.7-1, so a cycle of adi whose three accents are struck, about 3; melody
+#: over a drone, whose bass rises are the drone's plucks, 0.3-1 at any phase).
+PHASE_SWITCH: Final[float] = 3.0
+PHASE_STAY: Final[float] = 0.25
 
 
 def _acf(x: F64, max_lag: int) -> F64:
@@ -413,6 +433,100 @@ def assess(onset: F64, fps: float, frames: npt.NDArray[np.int64], path: TempoPat
     return out
 
 
+def _cycle_folds(times: F64, feat: F64, fps: float, n: int, sub: int) -> F64:
+    """``feat`` on the cycle, one row per cycle of the grid ``times``: each beat interval cut into
+    ``sub`` bins centred on its fractions (a beat's own onset in bin 0), the feature's largest
+    value in each bin; (C, n * sub), NaN where the grid has no beat (after its last one)."""
+    k = times.shape[0]
+    cycles = np.full(((k - 2) // n + 1, n * sub), np.nan)
+    for i in range(k - 1):
+        edges = times[i] + (times[i + 1] - times[i]) * (np.arange(sub + 1) - 0.5) / sub
+        fr = np.clip(np.rint(edges * fps).astype(np.int64), 0, feat.shape[0] - 1)
+        for j in range(sub):
+            seg = feat[fr[j] : max(fr[j] + 1, fr[j + 1])]
+            cycles[i // n, (i % n) * sub + j] = float(seg.max())
+    return cycles
+
+
+def _metrical_bins(sub: int) -> list[int]:
+    """The bins of a beat a grid can be displaced by: a quarter, a third, a half... of a beat (the
+    bins next to a beat are the grid's frame rounding, not another phase)."""
+    return [j for j in range(sub) if (j * 4) % sub == 0 or (j * 3) % sub == 0]
+
+
+def subbeat_phase(
+    times: F64,
+    bass: F64,
+    fps: float,
+    template: F64,
+    *,
+    sub: int = FOLD_BINS,
+    switch: float = PHASE_SWITCH,
+    stay: float = PHASE_STAY,
+) -> F64:
+    """How far each beat of the grid ``times`` sits off the beat, by the thoppi (module doc, pass 4).
+
+    The bass onsets (``bass``: the rise below 180 Hz) are folded cycle by cycle onto the grid's
+    ``N * sub`` bins. In Carnatic percussion the bass head marks the thala: the sam (``tham``) and
+    the anga starts (``thom``, ``dheem``), while the syncopated phrases are played on the treble
+    head and put their accents anywhere. So the sub-beat phase is the one whose whole beats carry
+    the bass strokes at the sam and anga starts of *some* rotation of the thala (which beat is the
+    sam is :func:`fold_phase`'s question, not this one's). Every cycle scores each metrical
+    displacement (a quarter, a third, a half... of a beat); a Viterbi path through the cycles,
+    where a change of displacement costs ``switch`` (about two cycles of clear bass evidence: one
+    cycle whose phrase ends on a ``thom`` between the beats must not move the grid) and
+    the grid's own phase gets ``stay`` a cycle for each accented beat (the programme chose it from
+    all the onsets: the bass must say otherwise by a quarter of a stroke an accent), gives the
+    displacement of each cycle: the dynamic
+    programme may slide from one phase to another in mid-song (a laya-4 piece, whose onsets are
+    as strong on every quarter beat), and a single rotation for the whole song cannot follow it.
+
+    Returns (K,) the shift of each beat in beats, in (-0.5, 0.5]: the beat is at ``times`` moved
+    by that fraction of its interval (:func:`shift_grid`). All 0 where the grid is too short.
+    """
+    n = template.shape[0]
+    k = times.shape[0]
+    if k < n + 1:
+        return np.zeros(k)
+    feat = bass / (float(np.percentile(bass, 99)) or 1.0)
+    cycles = np.nan_to_num(_cycle_folds(times, feat, fps, n, sub))  # (C, n * sub)
+    fine = np.zeros(n * sub)
+    fine[::sub] = np.where(template > 0, 1.0, 0.0)
+    fine = fine - fine.mean()
+    rolled = np.stack([np.roll(fine, r) for r in range(n * sub)])  # (rotation, bin)
+    per_rot = cycles @ rolled.T  # (C, rotation)
+    bins = _metrical_bins(sub)
+    obs = np.stack([per_rot[:, [c * sub + j for c in range(n)]].max(axis=1) for j in bins], axis=1)  # (C, S)
+    obs[:, bins.index(0)] += stay * float(np.count_nonzero(template > 0))
+    s_n = len(bins)
+    trans = np.where(np.eye(s_n, dtype=bool), 0.0, switch)
+    score = obs[0].copy()
+    back = np.zeros(obs.shape, dtype=np.int64)
+    for c in range(1, obs.shape[0]):
+        cand = score[:, None] - trans
+        back[c] = np.argmax(cand, axis=0)
+        score = cand[back[c], np.arange(s_n)] + obs[c]
+    state = np.zeros(obs.shape[0], dtype=np.int64)
+    state[-1] = int(np.argmax(score))
+    for c in range(obs.shape[0] - 1, 0, -1):
+        state[c - 1] = back[c, state[c]]
+    frac = np.asarray([bins[s] / sub for s in state])
+    frac = np.where(frac > 0.5, frac - 1.0, frac)
+    return np.asarray(frac[np.minimum(np.arange(k) // n, frac.shape[0] - 1)])
+
+
+def shift_grid(times: F64, shift: F64) -> F64:
+    """Beat ``i`` moved by ``shift[i]`` of the local beat period: the median interval of the
+    grid within 4 beats of it (the interval where the grid slid from one phase to another is
+    not a period)."""
+    k = times.shape[0]
+    if k < 2:
+        return times.copy()
+    iv = np.diff(times)
+    local = np.array([float(np.median(iv[max(0, i - 4) : min(k - 1, i + 4)])) for i in range(k)])
+    return np.asarray(times + shift * local)
+
+
 def fold_phase(
     times: F64,
     onset: F64,
@@ -423,8 +537,9 @@ def fold_phase(
     sub: int = FOLD_BINS,
     low_weight: float = 1.0,
     all_weight: float = 0.5,
+    whole_beats: bool = False,
 ) -> tuple[int, int, F64]:
-    """The cycle rotation that puts the thala's accents on the music (module doc, pass 2b).
+    """The cycle rotation that puts the thala's accents on the music (module doc, pass 4).
 
     Each beat interval of the grid ``times`` is cut into ``sub`` bins; the onset strength (all
     bands and low band on one scale) is folded onto the cycle's ``N * sub`` bins by the grid's
@@ -432,7 +547,8 @@ def fold_phase(
     the thala's template (sam 1, anga starts 0.15, other beats 0, on whole beats) is scored
     against the fold; the best one gives
     ``(beat, bin)``: the sam is ``bin / sub`` of a beat after grid beat ``beat`` (mod N), and the
-    score of each rotation (N * sub,).
+    score of each rotation (N * sub,). ``whole_beats``: only rotations by whole beats (bin 0:
+    the grid's sub-beat phase is already decided, :func:`subbeat_phase`).
     """
     n = template.shape[0]
     k = times.shape[0]
@@ -444,14 +560,11 @@ def fold_phase(
     # variance.
     scale = float(np.percentile(np.maximum(onset, low), 99)) or 1.0
     feat = (low_weight * low + all_weight * onset) / scale
-    cycles = np.full(((k - 2) // n + 1, n * sub), np.nan)
-    for i in range(k - 1):
-        # bins centred on the grid's fractions of a beat, so that a beat's own onset is in bin 0
-        edges = times[i] + (times[i + 1] - times[i]) * (np.arange(sub + 1) - 0.5) / sub
-        fr = np.clip(np.rint(edges * fps).astype(np.int64), 0, feat.shape[0] - 1)
-        for j in range(sub):
-            seg = feat[fr[j] : max(fr[j] + 1, fr[j + 1])]
-            cycles[i // n, (i % n) * sub + j] = float(seg.max())
+    cycles = _cycle_folds(times, feat, fps, n, sub)
+    if whole_beats:
+        # A beat's stroke is its bin and the next: a combined stroke swells for 20-40 ms, and a
+        # grid a few ms early puts its rise across the bins' edge (a twelfth of a beat).
+        cycles = np.fmax(cycles, np.roll(cycles, -1, axis=1))
     # Across cycles, a low quantile rather than the mean: the sam is struck in (nearly) every
     # cycle, while a phrase's accent, however loud, comes and goes as the phrases vary (a jathi
     # repeated A A B A: a stroke of A alone is in three cycles of four).
@@ -462,16 +575,11 @@ def fold_phase(
     fine = np.zeros(n * sub)
     # The sam dominates: it is struck (a combined stroke) in nearly every cycle, while the
     # accents between the beats (syncopation) can outweigh the plain beats, which therefore get
-    # no weight of their own (with 0.1 the grid of the test set's accelerando stayed on the
-    # off-beats).
+    # no weight of their own.
     fine[::sub] = np.where(template >= 1.0, 1.0, np.where(template > 0, 0.15, 0.0))
     fine = fine - fine.mean()
     scores = np.array([float(np.dot(np.roll(fine, r), fold)) for r in range(n * sub)])
-    # The beat can be displaced by a metrical fraction only (a quarter, a third, a half...): the
-    # bins next to a beat are the grid's frame rounding, not another phase.
-    allowed = np.isin(
-        np.arange(n * sub) % sub, [j for j in range(sub) if (j * 4) % sub == 0 or (j * 3) % sub == 0]
-    )
+    allowed = np.isin(np.arange(n * sub) % sub, [0] if whole_beats else _metrical_bins(sub))
     r = int(np.flatnonzero(allowed)[np.argmax(scores[allowed])])
     return r // sub, r % sub, scores
 

@@ -132,3 +132,76 @@ def test_bad_phase_and_offset() -> None:
         track_beats(audio, phase="late")
     with pytest.raises(UsageError, match=r"--offset must be a time inside the song \(0-8.00 s\), got 9"):
         track_beats(audio, offset=9.0)
+
+
+# -- the beat phase (tracker.subbeat_phase): the two songs of the bench that locked off the beat --
+
+
+def test_laya_4_grid_is_not_a_quarter_beat_off() -> None:
+    """Adi at 96 BPM, laya 4 (four strokes a beat, phrases of 3 and 5): the onsets are as strong
+    on every quarter beat, and the programme's grid sat a quarter beat off for the whole song
+    (beat F 0.000 before the thoppi decided the beat phase)."""
+    from robodance.music.testset import make_song
+
+    song = make_song("carnatic", thala="adi", laya=4, bpm=96.0, seconds=24.0, seed=4)
+    grid = track_beats(_audio(song), thala=song.thala)
+    assert grid.tempo == pytest.approx(96.0, rel=0.02)
+    assert beat_f_measure(song.beats, grid.beats) >= 0.9
+
+
+def test_beats_after_an_alapana_are_on_the_beat() -> None:
+    """10 s of unmetred alapana, then percussion at 88 BPM: the grid started in the alapana and
+    stayed half a beat off through the metred part (beat F 0.000 before)."""
+    from robodance.music.testset import Section, make_song
+
+    song = make_song("tempo_change", seconds=30.0, seed=6, name="alapana-then-88-s6",
+                     sections=(Section(0.0, 10.0, 0.0, -1.0), Section(10.0, 30.0, 88.0, 88.0)))  # fmt: skip
+    grid = track_beats(_audio(song), thala=song.thala)
+    lo = 13.0  # the metred part, its first 3 s left out (as the bench's per-section F)
+    ref, est = song.beats[song.beats >= lo], grid.beats[grid.beats >= lo]
+    assert beat_f_measure(ref, est, skip=0.0) >= 0.9
+
+
+def _bass_strokes(beats: np.ndarray, accented: np.ndarray, fps: float, n: int) -> np.ndarray:
+    """A bass onset envelope: 1 on the accented beats, 0.3 on the quarter beats after the others
+    (treble-like syncopation leaking into the bass), 0 elsewhere."""
+    env = np.zeros(n)
+    for k, t in enumerate(beats):
+        env[min(n - 1, round(t * fps))] = 1.0 if accented[k] else 0.0
+        if not accented[k]:
+            env[min(n - 1, round((t + 0.25 * 0.6) * fps))] = 0.3
+    return env
+
+
+def test_subbeat_phase_follows_a_grid_that_slides_off_the_beat() -> None:
+    """A grid a quarter beat early for 6 cycles, then half a beat off: each beat is moved back
+    by its own displacement (the Viterbi path through the cycles), and shift_grid puts it there."""
+    from robodance.music import tracker
+    from robodance.music.thala import get_thala
+
+    fps, period = 100.0, 0.6
+    template = np.asarray(get_thala("adi").accent_template())
+    beats = 0.5 + period * np.arange(8 * 12)
+    accented = template[np.arange(beats.size) % 8] > 0
+    bass = _bass_strokes(beats, accented, fps, round((beats[-1] + 2) * fps))
+    off = np.where(np.arange(beats.size) < 48, -0.25, 0.5)  # where the grid sits, in beats
+    grid = beats + off * period
+    shift = tracker.subbeat_phase(grid, bass, fps, template)
+    # back by a quarter, then by half a beat (+0.5: the shifts are in (-0.5, 0.5])
+    np.testing.assert_allclose(shift, np.where(off < 0, 0.25, 0.5))
+    moved = tracker.shift_grid(grid, shift)
+    assert np.all(np.diff(moved) > 0)
+    assert np.abs(moved[:-1, None] - beats[None, :]).min(axis=1).max() < 0.02 * period
+
+
+def test_subbeat_phase_keeps_the_grid_without_bass_evidence() -> None:
+    """No bass strokes on any phase (melody over a drone): the programme's phase stays."""
+    from robodance.music import tracker
+    from robodance.music.thala import get_thala
+
+    fps = 100.0
+    template = np.asarray(get_thala("adi").accent_template())
+    grid = 0.5 + 0.6 * np.arange(64)
+    rng = np.random.default_rng(0)
+    bass = rng.uniform(0.0, 1.0, round((grid[-1] + 2) * fps)) ** 8  # scattered rises, no beat
+    assert not np.any(tracker.subbeat_phase(grid, bass, fps, template))
