@@ -49,10 +49,26 @@ FROZEN_SPEED = 0.1
 #: Energy block and bone block, s.
 ENERGY_BLOCK_S = 10.0
 BONE_BLOCK_S = 60.0
-#: Goals: bone lengths within this fraction of the real data's in every minute; the median
-#: repetition distance of every minute at least this fraction of the real stream's median.
-BONE_TOLERANCE = 0.15
+#: Checks. Drift: a bone's mean length over the last two minutes differs from the first two by
+#: more than BONE_TREND, or a minute's mean deviates from the real data's mean by more than
+#: BONE_FACTOR times the real stream's own worst minute (2-D limbs foreshorten with the pose, so
+#: minutes of real dance differ too). Loop: a minute whose median repetition distance is below
+#: LOOP_FRACTION of the real stream's median.
+BONE_TREND = 0.10
+BONE_FACTOR = 2.0
 LOOP_FRACTION = 0.5
+
+
+def bone_deviation(lengths: np.ndarray, ref_len: np.ndarray) -> float:
+    """Worst deviation of any bone's per-minute mean length from ``ref_len``, as a fraction."""
+    return float(np.abs(lengths / ref_len - 1.0).max()) if lengths.size else 0.0
+
+
+def bone_trend(lengths: np.ndarray) -> float:
+    """Worst change of a bone's mean length from the first two minutes to the last two, fraction."""
+    if len(lengths) < 4:
+        return 0.0
+    return float(np.abs(lengths[-2:].mean(0) / lengths[:2].mean(0) - 1.0).max())
 
 
 def _models(work: Path, baseline_minutes: float) -> dict[str, Path]:
@@ -78,9 +94,9 @@ def _models(work: Path, baseline_minutes: float) -> dict[str, Path]:
         folder = work / ("corpus" if minutes == CORPUS_MINUTES else f"corpus_{minutes:g}min")
         # Candidates: results_generate's runs. Others: their presets' epochs on what they are given.
         steps = full_frames if name in SEEDED else sum(s.num_frames for s in corpora[minutes])
-        out[name] = _train_export(
-            name, corpora[minutes], folder, steps, f"procedural corpus ({minutes:g} min)"
-        )
+        path = _train_export(name, corpora[minutes], folder, steps, f"procedural corpus ({minutes:g} min)")
+        assert path is not None  # trained when missing
+        out[name] = path
     return out
 
 
@@ -114,12 +130,11 @@ def profile(kp: np.ndarray, fps: float, joints: list[int]) -> dict[str, Any]:
 
 def _summary(name: str, runs: list[dict[str, Any]], ref: dict[str, Any]) -> dict[str, Any]:
     """One row: the worst of the seeds for each check, against the reference stream."""
-    ref_len = np.asarray(ref["bone_lengths"]).mean(0)  # (bones,)
-    worst_bone = 0.0
-    for r in runs:
-        lengths = np.asarray(r["bone_lengths"])
-        if lengths.size:
-            worst_bone = max(worst_bone, float(np.abs(lengths / ref_len - 1.0).max()))
+    ref_lengths = np.asarray(ref["bone_lengths"])
+    ref_len = ref_lengths.mean(0)  # (bones,)
+    ref_worst = bone_deviation(ref_lengths, ref_len)
+    worst_bone = max(bone_deviation(np.asarray(r["bone_lengths"]), ref_len) for r in runs)
+    trend = max(bone_trend(np.asarray(r["bone_lengths"])) for r in runs)
     first = [float(np.mean(r["speed_blocks"][:6])) for r in runs]
     last = [float(np.mean(r["speed_blocks"][-6:])) for r in runs]
     rep_min = min(min(v for v in r["repetition_per_minute"] if v is not None) for r in runs)
@@ -134,10 +149,12 @@ def _summary(name: str, runs: list[dict[str, Any]], ref: dict[str, Any]) -> dict
         "repetition_median": float(np.mean([r["repetition_median"] for r in runs])),
         "repetition_worst_minute": rep_min,
         "bone_worst_dev": worst_bone,
+        "bone_trend": trend,
+        "bone_real_worst_dev": ref_worst,
         "clipped_frames": sum(r["clipped_frames"] for r in runs),
         "freezes": frozen > 0,
         "loops": rep_min < LOOP_FRACTION * ref["repetition_median"],
-        "drifts": worst_bone > BONE_TOLERANCE,
+        "drifts": trend > BONE_TREND or worst_bone > BONE_FACTOR * ref_worst,
     }
 
 
@@ -148,12 +165,12 @@ def _plot(dances: dict[str, dict[str, Any]], refs: dict[str, dict[str, Any]], pa
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(3, 1, figsize=(8, 8.5), dpi=100, sharex=True)
+    ref_len = np.asarray(refs["corpus"]["bone_lengths"]).mean(0)
     for name, r in dances.items():
         t = (np.arange(len(r["speed_blocks"])) + 0.5) * ENERGY_BLOCK_S / 60.0
         axes[0].plot(t, r["speed_blocks"], label=name)
         rpm = [np.nan if v is None else v for v in r["repetition_per_minute"]]
         axes[1].plot(np.arange(len(rpm)) + 0.5, rpm, marker="o", ms=3, label=name)
-        ref_len = np.asarray(refs["corpus"]["bone_lengths"]).mean(0)
         dev = np.abs(np.asarray(r["bone_lengths"]) / ref_len - 1.0).max(1)
         axes[2].plot(np.arange(len(dev)) + 0.5, 100 * dev, marker="o", ms=3, label=name)
     for key, style in (("corpus", "--"), ("kinect", ":")):
@@ -163,7 +180,8 @@ def _plot(dances: dict[str, dict[str, Any]], refs: dict[str, dict[str, Any]], pa
             )
             axes[1].axhline(refs[key]["repetition_median"], color="k", ls=style, lw=1, label=f"real ({key})")
     axes[0].axhline(FROZEN_SPEED, color="r", lw=0.8)
-    axes[2].axhline(100 * BONE_TOLERANCE, color="r", lw=0.8)
+    real_worst = bone_deviation(np.asarray(refs["corpus"]["bone_lengths"]), ref_len)
+    axes[2].axhline(100 * real_worst, color="k", ls="--", lw=1, label="real (corpus), worst minute")
     axes[0].set_ylabel("joint speed (torso/s)\nper 10 s")
     axes[0].set_yscale("log")
     axes[1].set_ylabel("distance to closest\nearlier 4 s window\n(torso, median/min)")
@@ -240,19 +258,23 @@ def _markdown(rows: list[dict[str, Any]], refs: dict[str, dict[str, Any]], args:
         f"on {args.baseline_minutes:g} minutes of it with their presets' epochs. Speed: mean joint speed per 10 s block (torso lengths/s; frozen below "
         f"{FROZEN_SPEED}). Repetition: RMS distance of each 4 s window to the closest earlier window "
         "(torso lengths; 0 = an exact loop), median over the dance and the lowest per-minute median. Bones: "
-        "the worst deviation of a bone's mean 2-D length in any minute from the held-out corpus' mean. "
+        "the worst deviation of a bone's mean 2-D length in any minute from the held-out corpus' mean "
+        "(the real stream's own worst minute beside it: 2-D limbs foreshorten with the pose), and the worst "
+        "change of a bone's mean length from the first two minutes to the last two. "
         "Checks: no frozen block; no minute whose median repetition distance is below "
-        f"{LOOP_FRACTION:g}x the real stream's; bones within {100 * BONE_TOLERANCE:.0f} %.",
+        f"{LOOP_FRACTION:g}x the real stream's; no bone trend above {100 * BONE_TREND:.0f} % and no minute "
+        f"deviating more than {BONE_FACTOR:g}x the real stream's worst minute.",
         "",
         "| preset | speed 1st min | speed last min | slowest 10 s | frozen blocks | repetition median | "
-        "worst minute | bones worst | clipped | no freeze | no loop | no drift |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---|",
+        "worst minute | bones worst minute | bone trend | clipped | no freeze | no loop | no drift |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['name']} | {r['speed_first_min']:.2f} | {r['speed_last_min']:.2f} | {r['speed_min_block']:.3f} | "
             f"{r['frozen_blocks']}/{r['blocks']} | {r['repetition_median']:.3f} | {r['repetition_worst_minute']:.3f} | "
-            f"{100 * r['bone_worst_dev']:.1f} % | {r['clipped_frames']} | {verdict(not r['freezes'])} | "
+            f"{100 * r['bone_worst_dev']:.1f} % | {100 * r['bone_trend']:.1f} % | {r['clipped_frames']} | "
+            f"{verdict(not r['freezes'])} | "
             f"{verdict(not r['loops'])} | {verdict(not r['drifts'])} |"
         )
     for key, label in (
@@ -262,10 +284,12 @@ def _markdown(rows: list[dict[str, Any]], refs: dict[str, dict[str, Any]], args:
         if key in refs:
             r = refs[key]
             sp = r["speed_blocks"]
+            own = np.asarray(r["bone_lengths"])
             lines.append(
                 f"| *real: {label}* | {np.mean(sp[:6]):.2f} | {np.mean(sp[-6:]):.2f} | {min(sp):.3f} | "
                 f"{r['frozen_blocks']}/{len(sp)} | {r['repetition_median']:.3f} | "
-                f"{min(v for v in r['repetition_per_minute'] if v is not None):.3f} | – | – | – | – | – |"
+                f"{min(v for v in r['repetition_per_minute'] if v is not None):.3f} | "
+                f"{100 * bone_deviation(own, own.mean(0)):.1f} % (own mean) | {100 * bone_trend(own):.1f} % | – | – | – | – |"
             )
     lines += [
         "",

@@ -56,10 +56,18 @@ BAS_TEMPI = (60, 80, 100, 120, 140, 160, 180)
 
 
 def _train_export(
-    name: str, data: list[PoseSequence], work: Path, steps_frames: int, source: str, seed: int = 0
-) -> Path:
+    name: str,
+    data: list[PoseSequence],
+    work: Path,
+    steps_frames: int,
+    source: str,
+    seed: int = 0,
+    *,
+    train_missing: bool = True,
+) -> Path | None:
     """Train preset ``name`` on ``data`` into ``work/name`` (``work/name_s<seed>`` for seeds > 0;
-    reused when complete) and export it."""
+    reused when complete) and export it. With ``train_missing`` False a run that is not complete
+    is left out: None."""
     from robodance.generate.export import export
     from robodance.generate.train import load_checkpoint, train
 
@@ -74,6 +82,9 @@ def _train_export(
     run = work / tag
     onnx = work / f"{tag}.onnx"
     done = (run / "checkpoint.pt").exists() and load_checkpoint(run)["epoch"] >= epochs
+    if not done and not train_missing:
+        log.warning("%s: not trained (%d epochs needed); left out (--no-train)", run, epochs)
+        return None
     if not done:
         resume = (run / "checkpoint.pt").exists()
         train(
@@ -122,19 +133,32 @@ def main(argv: list[str] | None = None) -> int:
     seeds = {n: range(args.seeds if n in SEEDED else 1) for n in PRESETS if n in chosen}
     rows = [(n, k) for n in seeds for k in seeds[n]]
     names = [_name(n, k) for n, k in rows]
-    on_d1 = [_train_export(n, d1, work / "kinect_d1", corpus_frames, "Kinect D1", k) for n, k in rows]
+    train_missing = not args.no_train
+    on_d1 = [_train_export(n, d1, work / "kinect_d1", corpus_frames, "Kinect D1", k, train_missing=train_missing)
+             for n, k in rows]  # fmt: skip
     on_corpus = [
         DEFAULT_MODEL if (n, k) == (shipped, 0)
-        else _train_export(n, corpus, work / "corpus", corpus_frames, "procedural corpus", k)
+        else _train_export(n, corpus, work / "corpus", corpus_frames, "procedural corpus", k,
+                           train_missing=train_missing)
         for n, k in rows
     ]  # fmt: skip
     kw = {"samples": args.samples, "seconds": 20.0, "window": 4.0, "seed": 0, "accuracy_frames": 900}
-    r1 = evaluate(on_d1, d2, names=names, real_name="Kinect D2", **kw)
-    r2 = evaluate(on_corpus, kinect, names=names, real_name="Kinect D1+D2", **kw)
-    r3 = evaluate(on_corpus, held_out, names=names,
-                  real_name=f"procedural corpus, held out (seed {EVAL_SEED})", **kw)  # fmt: skip
-    bas = {name: _bas(path) for name, path, (n, _) in zip(names, on_corpus, rows, strict=True) if n in SEEDED}
+
+    def have(paths: list[Path | None]) -> tuple[list[Path], list[str]]:
+        got = [(p, nm) for p, nm in zip(paths, names, strict=True) if p is not None]
+        return [p for p, _ in got], [nm for _, nm in got]
+
+    m1, n1 = have(on_d1)
+    mc, nc = have(on_corpus)
+    r1 = evaluate(m1, d2, names=n1, real_name="Kinect D2", **kw)
+    r2 = evaluate(mc, kinect, names=nc, real_name="Kinect D1+D2", **kw)
+    r3 = evaluate(mc, held_out, names=nc, real_name=f"procedural corpus, held out (seed {EVAL_SEED})", **kw)
+    left_out = {"d1": [nm for p, nm in zip(on_d1, names, strict=True) if p is None],
+                "corpus": [nm for p, nm in zip(on_corpus, names, strict=True) if p is None]}  # fmt: skip
+    bas = {name: _bas(path) for name, path in zip(nc, mc, strict=True) if name.split(" ")[0] in SEEDED}
+    previous = _previous(saved)
     out = {
+        "previous": previous,
         "date": today(),
         "machine": machine(),
         "d1_on_d2": r1,
@@ -143,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
         "shipped": shipped,
         "seeds": args.seeds,
         "presets": list(seeds),
+        "left_out": left_out,
         "bas": bas,
     }
     (REPO / "bench" / "results").mkdir(parents=True, exist_ok=True)
@@ -369,11 +394,60 @@ def _reading(out: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _summary_of(report: dict[str, Any]) -> dict[str, Any]:
+    """Floor, real data and the default preset's seed-0 row of one table: what a rerun compares."""
+    d = next((r for r in report["models"] if r["name"] == "default"), None)
+    keys = ("fid_k", "fid_g", "div_k", "div_g", "jerk")
+    return {
+        "floor": {k: report["floor"][k] for k in ("fid_k", "fid_g")},
+        "real": {k: report["real_data"][k] for k in ("div_k", "div_g", "jerk")},
+        "default": {k: d[k] for k in keys} if d else None,
+    }
+
+
+def _previous(saved: Path) -> dict[str, Any] | None:
+    """The last run's figures (before this one overwrites them), summarised; None without one."""
+    if not saved.exists():
+        return None
+    old = json.loads(saved.read_text())
+    if "d1_on_d2" not in old:
+        return None
+    return {"date": old["date"], **{k: _summary_of(old[k]) for k in ("d1_on_d2", "corpus_on_kinect")}}
+
+
+def _changes(out: dict[str, Any]) -> str:
+    prev = out.get("previous")
+    if not prev:
+        return ""
+    lines = [
+        f"\n## What changed since the run of {prev['date']}\n",
+        "| table | figure | then | now |",
+        "|---|---|---:|---:|",
+    ]
+    for key, label in (("d1_on_d2", "1"), ("corpus_on_kinect", "2")):
+        then, now = prev[key], _summary_of(out[key])
+        for part, names in (("floor", ("fid_k", "fid_g")), ("real", ("div_k", "div_g", "jerk")),
+                            ("default", ("fid_k", "fid_g", "div_k", "div_g", "jerk"))):  # fmt: skip
+            if not then.get(part) or not now.get(part):
+                continue
+            for n in names:
+                lines.append(f"| {label} | {part} {n} | {then[part][n]:.2f} | {now[part][n]:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def _not_run(out: dict[str, Any]) -> str:
     missing = [p for p in PRESETS if p not in out.get("presets", PRESETS)]
+    gone = out.get("left_out") or {}
+    text = ""
+    for key, where in (("d1", "table 1"), ("corpus", "tables 2 and 3")):
+        if gone.get(key):
+            text += (
+                f" Not trained in time for this run (`--no-train`), so absent from {where}: "
+                f"{', '.join(f'`{n}`' for n in gone[key])}."
+            )
     if not missing:
-        return ""
-    return (
+        return text
+    return text + (
         f" This run measured {', '.join(f'`{p}`' for p in out['presets'])} only (`--presets`); "
         f"{', '.join(f'`{p}`' for p in missing)} were not re-run, so they have no rows here (their last "
         "figures are in this file's git history, measured on the Kinect import of that date)."
@@ -428,7 +502,7 @@ corpus-trained candidates:
 ## Reading
 
 {_reading(out)}
-{_music_section()}"""
+{_changes(out)}{_music_section()}"""
 
 
 def _music_section() -> str:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from robodance.errors import ModelError, UsageError
+from robodance.generate import metrics
 from robodance.generate.runtime import DEFAULT_MODEL, Generator
 from robodance.pose.skeleton import L_WRIST, NECK, R_WRIST
 from tests.conftest import REPO
@@ -156,6 +157,15 @@ def test_shipped_model_is_stable_for_a_minute():
         per_10s = speed[: 1799 // 300 * 300].reshape(-1, 300).mean(-1)
         assert per_10s.min() > 0.1, per_10s  # no collapse to a still pose in any 10 s
         assert np.ptp(wrists[-600:], axis=0).max() > 0.3  # still covering space in the last 20 s
+        # Anatomically sane: in every 10 s each upper-body bone's mean 2-D length stays within half
+        # and one and a half times the training data's (the model's stored primes); 2-D limbs
+        # foreshorten, so this is a bound on proportions, not a rigid skeleton.
+        joints = list(metrics.FEATURE_JOINTS)
+        primes = g.info.primes.reshape(-1, *g.info.primes.shape[2:])
+        _, ref = metrics.bone_profile(primes, g.fps, len(primes) / g.fps, joints)
+        _, lengths = metrics.bone_profile(d.keypoints, d.fps, 10.0, joints)
+        ratio = lengths / ref[0]
+        assert ratio.shape == (6, ref.shape[1]) and (0.5 < ratio).all() and (ratio < 1.5).all(), ratio
 
 
 def test_generate_runs_without_torch(tmp_path, tiny_models):
