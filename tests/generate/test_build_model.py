@@ -13,8 +13,9 @@ from robodance.generate.runtime import Generator
 from tests.generate.conftest import TINY
 
 
-def test_two_builds_give_the_same_figures(tmp_path):
-    preset = TINY["default"].replace(epochs=1)
+@pytest.mark.parametrize("name", ["default", "transformer"])
+def test_two_builds_give_the_same_figures(tmp_path, name):
+    preset = TINY[name].replace(epochs=1)
     # 18 s of held-out data in 1 s windows: 9 windows per half, enough for a floor (MIN_FLOOR_WINDOWS).
     kw = {"minutes": 0.3, "eval_minutes": 0.3, "preset": preset, "threads": 1, "samples": 2, "seconds": 1.0}
     a = build(tmp_path / "a.onnx", **kw)
