@@ -165,7 +165,7 @@ def test_shipped_model_is_stable_for_a_minute():
         _, ref = metrics.bone_profile(primes, g.fps, len(primes) / g.fps, joints)
         _, lengths = metrics.bone_profile(d.keypoints, d.fps, 10.0, joints)
         ratio = lengths / ref[0]
-        assert ratio.shape == (6, ref.shape[1]) and (0.5 < ratio).all() and (ratio < 1.5).all(), ratio
+        assert ratio.shape == (6, ref.shape[1]) and (ratio > 0.5).all() and (ratio < 1.5).all(), ratio
 
 
 def test_generate_runs_without_torch(tmp_path, tiny_models):
