@@ -103,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--presets", default=",".join(PRESETS), help="presets to train and evaluate (default: all)"
     )
+    ap.add_argument("--no-train", action="store_true", help="evaluate the finished runs in --work only")
     ap.add_argument("--render-only", action="store_true", help="rewrite docs/RESULTS.md from the last JSON")
     args = ap.parse_args(argv)
     saved = REPO / "bench" / "results" / "results_generate.json"
@@ -134,8 +135,6 @@ def main(argv: list[str] | None = None) -> int:
     rows = [(n, k) for n in seeds for k in seeds[n]]
     names = [_name(n, k) for n, k in rows]
     train_missing = not args.no_train
-    on_d1 = [_train_export(n, d1, work / "kinect_d1", corpus_frames, "Kinect D1", k, train_missing=train_missing)
-             for n, k in rows]  # fmt: skip
     on_corpus = [
         DEFAULT_MODEL if (n, k) == (shipped, 0)
         else _train_export(n, corpus, work / "corpus", corpus_frames, "procedural corpus", k,
@@ -148,14 +147,20 @@ def main(argv: list[str] | None = None) -> int:
         got = [(p, nm) for p, nm in zip(paths, names, strict=True) if p is not None]
         return [p for p, _ in got], [nm for _, nm in got]
 
-    m1, n1 = have(on_d1)
     mc, nc = have(on_corpus)
-    r1 = evaluate(m1, d2, names=n1, real_name="Kinect D2", **kw)
     r2 = evaluate(mc, kinect, names=nc, real_name="Kinect D1+D2", **kw)
     r3 = evaluate(mc, held_out, names=nc, real_name=f"procedural corpus, held out (seed {EVAL_SEED})", **kw)
+    bas = {name: _bas(path) for name, path in zip(nc, mc, strict=True) if name.split(" ")[0] in SEEDED}
+    # Table 1 last: with --no-train, runs on D1 still training when the corpus tables are done count.
+    on_d1 = [_train_export(n, d1, work / "kinect_d1", corpus_frames, "Kinect D1", k, train_missing=train_missing)
+             for n, k in rows]  # fmt: skip
+    m1, n1 = have(on_d1)
+    if not m1:
+        print("results_generate: no model trained on D1 yet (--no-train); nothing written")
+        return 1
+    r1 = evaluate(m1, d2, names=n1, real_name="Kinect D2", **kw)
     left_out = {"d1": [nm for p, nm in zip(on_d1, names, strict=True) if p is None],
                 "corpus": [nm for p, nm in zip(on_corpus, names, strict=True) if p is None]}  # fmt: skip
-    bas = {name: _bas(path) for name, path in zip(nc, mc, strict=True) if name.split(" ")[0] in SEEDED}
     previous = _previous(saved)
     out = {
         "previous": previous,
@@ -368,6 +373,18 @@ def _reading(out: dict[str, Any]) -> str:
             f"- **{label}**: lowest mean FID_k `{_best(r, 'fid_k')}`, lowest mean FID_g `{_best(r, 'fid_g')}`; "
             + "; ".join(parts)
             + "."
+        )
+    if set(SEEDED) <= set(g2):
+        a, b = (g2[p] for p in SEEDED)
+        fa = (_stat(a, "fid_k")[0], _stat(a, "fid_g")[0])
+        fb = (_stat(b, "fid_k")[0], _stat(b, "fid_g")[0])
+        wins = fb[0] < fa[0] and fb[1] < fa[1]
+        shipped = out.get("shipped", "default")
+        lines.append(
+            f"- **Which ships** (table 2, the goal's protocol): `{SEEDED[0]}` FID_k / FID_g {fa[0]:.1f} / {fa[1]:.1f}, "
+            f"`{SEEDED[1]}` {fb[0]:.1f} / {fb[1]:.1f} (means over their seeds): `{SEEDED[1]}` "
+            + ("has both lower" if wins else "does not have both lower")
+            + f"; the shipped model is `{shipped}`."
         )
     lines.append(
         f"- **In its own domain (table 3)** lowest mean FID_k `{_best(r3, 'fid_k')}`, lowest mean FID_g "
