@@ -438,6 +438,10 @@ def _changes(out: dict[str, Any]) -> str:
         return ""
     lines = [
         f"\n## What changed since the run of {prev['date']}\n",
+        "The real rows (floor, real data) move when the Kinect import changes: the takes are now read "
+        "with left and right swapped back where they look mirrored (knees bending backwards; the import "
+        "logs it per take), which changes the poses every model is compared with. The shipped model is "
+        "the same file, so its row moves with the real data only.\n",
         "| table | figure | then | now |",
         "|---|---|---:|---:|",
     ]
@@ -492,8 +496,8 @@ torso lengths under teacher forcing (next to the copy-the-last-frame baseline). 
 compares two halves of the real data with each other: FIDs of that size are what sampling alone
 gives (the model rows compare {r1["settings"]["samples"]} × 20 s of dance with *all* real windows,
 the floor only half with half, which is why a model can land below it). The two candidates for
-shipping, `default` (LSTM-MDN) and `transformer` (causal transformer-MDN), are trained with
-{out.get("seeds", 1)} seeds each; the paper's model and the baselines once.{_not_run(out)}
+shipping, `default` (LSTM-MDN) and `transformer` (causal transformer-MDN), are meant to be trained
+with {out.get("seeds", 1)} seeds each (`--seeds`), the paper's model and the baselines once.{_not_run(out)}
 
 ## 1. Trained on Kinect dancer D1, evaluated on dancer D2
 
