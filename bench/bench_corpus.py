@@ -79,6 +79,8 @@ class Take:
     period_strength: float = math.nan
     beat_s: float = math.nan
     labels: np.ndarray | None = None  # (T,) adavu family name per frame (corpus only)
+    thala: str = ""  # corpus only
+    laya: str = ""  # corpus only
 
 
 def _autocorr_period(x: np.ndarray, fps: float, lo_s: float = 0.3, hi_s: float = 8.0) -> tuple[float, float]:
@@ -151,8 +153,47 @@ def features(p: np.ndarray, fps: float) -> tuple[dict[str, np.ndarray], tuple[fl
     # lateral axis (so that walking toward the camera is not counted).
     lat_mean = _unit(np.median(lat, axis=0) * np.array([1.0, 0.0, 1.0]))
     feats["pelvis_lateral_m"] = (mid_hip - np.median(mid_hip, axis=0)) @ lat_mean
+    # Speeds after the light smoothing the holds use (against the Kinect's jitter, which alone
+    # moves a still joint at ~0.1 m/s): what bench_calibration.py compares.
+    from scipy.ndimage import gaussian_filter1d
+
+    ps = gaussian_filter1d(p, 1.5 * fps / 30.0, axis=0, mode="nearest")
+    for name, idx in (("wrist", (R_WR, L_WR)), ("elbow", (R_EL, L_EL))):
+        feats[f"{name}_speed_smooth_mps"] = np.concatenate(
+            [np.linalg.norm(np.diff(ps[:, i], axis=0), axis=-1) * fps for i in idx]
+        )
+    hip_s = (ps[:, R_HIP] + ps[:, L_HIP]) / 2
+    feats["pelvis_speed_smooth_mps"] = np.linalg.norm(np.diff(hip_s, axis=0), axis=-1) * fps
+    # Knees: flexion (0 straight), both legs pooled; the aramandi carriage.
+    feats["knee_flexion_deg"] = np.concatenate(
+        [180.0 - _angle(p[:, hip] - p[:, hip + 1], p[:, hip + 2] - p[:, hip + 1]) for hip in (R_HIP, L_HIP)]
+    )
     arms = np.concatenate([p[:, R_WR] - p[:, NECK], p[:, L_WR] - p[:, NECK]], axis=1)
+    held, holds = _holds(arms.reshape(len(p), 2, 3), float(np.mean(arm_len)), fps)
+    feats["wrist_held"], feats["hold_s"] = held, holds
     return feats, _autocorr_period(arms / np.mean(arm_len), fps)
+
+
+#: A wrist is *held* while it moves slower than this (arm lengths/s) relative to the neck, after
+#: smoothing both data sets alike (a Gaussian of 1.5 frames at 30 fps against the Kinect jitter).
+HOLD_SPEED = 0.25
+
+
+def _holds(wrists: np.ndarray, arm_len: float, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame held flags (both wrists pooled, as float 0/1) and the durations (s) of the holds
+    (runs of held frames at least 0.1 s long) of (T, 2, 3) wrist positions relative to the neck."""
+    from scipy.ndimage import gaussian_filter1d
+
+    x = gaussian_filter1d(wrists, 1.5 * fps / 30.0, axis=0, mode="nearest")
+    v = np.linalg.norm(np.diff(x, axis=0), axis=-1) * fps / arm_len  # (T-1, 2)
+    held = v < HOLD_SPEED
+    runs = []
+    for k in range(held.shape[1]):
+        h = np.r_[False, held[:, k], False].astype(np.int8)
+        starts, ends = np.flatnonzero(np.diff(h) == 1), np.flatnonzero(np.diff(h) == -1)
+        runs.append((ends - starts) / fps)
+    dur = np.concatenate(runs)
+    return held.T.reshape(-1).astype(np.float64), dur[dur >= 0.1]
 
 
 # ------------------------------------------------------------------------------------------
@@ -160,13 +201,14 @@ def features(p: np.ndarray, fps: float) -> tuple[dict[str, np.ndarray], tuple[fl
 # ------------------------------------------------------------------------------------------
 
 
-def corpus_takes(minutes: float, seed: int) -> tuple[list[Take], float, float]:
-    """Synthesise a corpus; returns its takes' features and the synthesis time (s) and minutes."""
+def corpus_takes(minutes: float, seed: int, **options: Any) -> tuple[list[Take], float, float]:
+    """Synthesise a corpus (``options``: :func:`~robodance.pose.corpus.synthesize`'s); returns its
+    takes' features and the synthesis time (s) and minutes."""
     from robodance.pose.corpus import synthesize
     from robodance.pose.corpus.camera import camera_from_metadata
 
     t0 = time.perf_counter()
-    seqs = synthesize(minutes, seed)
+    seqs = synthesize(minutes, seed, **options)
     dt = time.perf_counter() - t0
     takes = []
     for s in seqs:
@@ -177,6 +219,8 @@ def corpus_takes(minutes: float, seed: int) -> tuple[list[Take], float, float]:
         take = Take(f"take_{s.metadata['take']:03d}", s.fps, s.metadata["adavus"][0], feats, per, strength)
         take.beat_s = 60.0 / s.metadata["bpm"]
         take.labels = np.asarray(s.metadata["adavu_names"])[s.labels["adavu"]]
+        take.thala = str(s.metadata["thala"])
+        take.laya = str(s.metadata["laya"])
         takes.append(take)
     return takes, dt, sum(s.duration for s in seqs) / 60.0
 
@@ -348,9 +392,18 @@ def figure(corpus: list[Take], kinect: list[Take], path: Path) -> None:
         )
     ax.set_title("dominant period of the arm motion (s), per take", fontsize=9)
     ax.legend(fontsize=8)
-    for ax in list(axes.flat)[n:]:
+    finish_figure(
+        fig, axes, n, "Procedural corpus vs Kinect recordings (3-D points; histograms, density)", path
+    )
+
+
+def finish_figure(fig: Any, axes: Any, used: int, title: str, path: Path) -> None:
+    """Blank the unused panels after the first ``used``, title, lay out and save a figure."""
+    import matplotlib.pyplot as plt
+
+    for ax in list(axes.flat)[used:]:
         ax.axis("off")
-    fig.suptitle("Procedural corpus vs Kinect recordings (3-D points; histograms, density)")
+    fig.suptitle(title)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=80)
@@ -471,32 +524,26 @@ def main(argv: list[str] | None = None) -> int:
 
 #: What the comparison shows the corpus still does differently. Written from the default run
 #: (30 minutes, seed 0); re-read it against the table whenever the corpus changes.
-DIFFERENCES = """Where the corpus is close: joint speeds (wrist, elbow: overlap 0.8; 95th
-percentiles 2.6 vs 2.4 m/s for the wrist, after capping each joint's mean speed and making fast
-sequences move less), torso lean, body travel and vertical motion (overlap 0.6-0.9), and the
-spread of elbow flexion and wrist reach (0.8), with each dancer holding the positions a little
-differently.
+DIFFERENCES = """The corpus is calibrated (bench/results/calibration.md: its motion parameters
+fitted to dancer D1, reported on D2); this table pools both dancers. Where it is close: joint
+speeds (wrist, elbow, pelvis: overlap 0.8-0.9; wrist p95 2.5 vs 2.4 m/s), torso lean, body travel
+(0.8-0.9), and the soft natyarambhe of the stretched arms (kuditta nattal elbow p50 43° vs 48°).
 
 Where it still differs, and why:
 
-- **Arm positions.** The corpus keeps the arms straight more often (elbow p50 40° vs 94°): 11 of
-  the 18 recorded takes are kuditta tattal (6) and joining (5), mostly with the hands on the
-  waist; where
-  the same variation is danced, the medians agree (joining: 95° vs 97°). Hands on the waist sit
-  lower on the arm in the corpus (shoulder elevation ~40°, where an arm of average proportions
-  must be for the fist to rest on the waist) than in the Kinect skeleton (55-80°), whose shoulder
-  joints sit 0.22-0.26 m from the spine against 0.19 m here; the recorded elbows also point
-  further back (shoulder plane p50 -25° vs 3°).
-- **Head.** The Kinect skeleton does not resolve head rotation (its head joint stays above the
-  neck: side tilt within ±1°), so the comparison cannot confirm the corpus's head movement (the
-  head turns up to 35° and tilts to follow the hands in natta, visharu, sarika...).
-- **Periodicity.** The corpus repeats its phrases more regularly (autocorrelation peak p50 0.52 vs
-  0.10) and faster (dominant period 3.0 vs 4.8 s): it dances exactly repeated phrases on a beat
-  grid with only a 2 % tempo drift, in all three speeds, while the recordings look like first-speed
-  dance with pauses and changes of variation. First-speed corpus takes alone come closer (period
-  3.9 s, peak 0.28).
-- **Stillness between strokes.** The recorded pelvis moves more between strokes (speed p50 0.18
-  vs 0.09 m/s): the corpus body is still between stamps except for a small sway."""
+- **Arm positions.** Elbow p50 58° vs 94°: the recorded flexion is bimodal (stretched / bent) and
+  the recordings are mostly kuditta tattal and joining with the hands on the waist (6 + 5 of the
+  18 takes), a family mix the corpus (eleven families dealt evenly, no kuditta tattal) does not
+  have; the recorded bent arms are also higher and further forward (shoulder plane p50 25° vs
+  3°) than a fist resting on a waist of Winter's proportions allows.
+- **Per family**, the corpus dances every variation of a family while each Kinect family is one
+  take of one variation (natta and tei tei dhatta: stretched arms recorded, mostly hands on the
+  waist in the corpus's first variations).
+- **Head.** The Kinect skeleton does not resolve head rotation (side tilt within ±1°), so the
+  comparison cannot confirm the corpus's head movement.
+- **Periodicity.** The corpus repeats its phrases more regularly (autocorrelation peak p50 0.49 vs
+  0.10) and faster (dominant period 2.9 vs 4.8 s): exactly repeated phrases on a beat grid, in
+  all three speeds."""
 
 
 if __name__ == "__main__":

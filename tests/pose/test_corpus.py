@@ -253,7 +253,11 @@ def test_natyarambhe_wrists_at_shoulder_height_and_far_out() -> None:
     _, p = _dance("tatta", 1)  # tatta in natyarambhe
     for sh, wr in ((R_SHOULDER, R_WRIST), (L_SHOULDER, L_WRIST)):
         height = p[:, wr, 1] - p[:, sh, 1]
-        assert np.all(np.abs(height) < 0.12)
+        # Arms out at shoulder height, the soft elbow carrying the hand a little above it, as the
+        # recorded dancers do (Kinect D1, upper arm 80-105° up, elbow under 70°: the wrist 0.04-0.12 m
+        # above the shoulder at the median, 0.15-0.23 m at the 95th percentile, take by take).
+        assert np.all((height > -0.12) & (height < 0.22))
+        assert abs(float(np.median(height))) < 0.15
         reach = np.abs(p[:, wr, 0] - p[:, NECK, 0])
         arm = np.linalg.norm(p[:, wr] - p[:, sh], axis=-1)
         assert np.all(reach > 0.6) and np.median(arm) > 0.45

@@ -25,8 +25,21 @@ import numpy.typing as npt
 
 from robodance.pose.corpus.body import Dancer, stance_height
 from robodance.pose.corpus.motion import Key
+from robodance.pose.corpus.params import CALIBRATED, MotionParams
 
-__all__ = ["ADAVU_NAMES", "ARM_POSES", "FAMILIES", "FAMILY_NAMES", "REST", "Family", "Phrase"]
+__all__ = [
+    "ADAVU_NAMES",
+    "ARM_POSES",
+    "FAMILIES",
+    "FAMILY_NAMES",
+    "REST",
+    "WAIST_BOX",
+    "Family",
+    "Phrase",
+    "carriage",
+    "waist_fist",
+    "waist_ok",
+]
 
 #: Arm positions for the LEFT arm as (plane, elev, rot, elbow) in degrees; the right arm uses the
 #: same values mirrored. See :mod:`robodance.pose.corpus.body` for the angle conventions.
@@ -54,6 +67,55 @@ ARM_POSES: Final[dict[str, tuple[float, float, float, float]]] = {
 #: arm is at shoulder height (``arm_lift`` raises or lowers them).
 _STRAIGHT: Final[frozenset[str]] = frozenset({"natyarambhe", "diag_up", "diag_down", "forward"})
 _SHOULDER_HEIGHT: Final[frozenset[str]] = frozenset({"natyarambhe", "forward", "bent_up"})
+#: Bent-elbow positions (hand at the chest, forearm up) whose elbow ``MotionParams.bent_elbow`` moves.
+_BENT: Final[frozenset[str]] = frozenset({"chest", "bent_up"})
+
+
+def carriage(pose: str, params: MotionParams = CALIBRATED) -> tuple[float, float, float, float]:
+    """A named arm position (plane, elev, rot, elbow; deg) as the motion parameters carry it:
+    :data:`ARM_POSES` plus the calibrated offsets of its group (stretched, waist, bent)."""
+    p, e, r, el = ARM_POSES[pose]
+    if pose in _STRAIGHT:
+        p, e, el = p + params.stretched_plane, e + params.stretched_elev, el + params.stretched_elbow
+    elif pose == "waist":
+        p, e, el = p + params.waist_plane, e + params.waist_elev, el + params.waist_elbow
+        r += params.waist_rot
+    elif pose in _BENT:
+        el += params.bent_elbow
+    return p, e, r, el
+
+
+#: Where a fist on the waist may be, relative to the hip joint of its side, as fractions of the
+#: standing height (lateral outward, up, forward): on the side of the waist above the hip bone,
+#: from a little behind the side seam to the front of the hip (a dancer's fists sit there).
+WAIST_BOX: Final[tuple[tuple[float, float], tuple[float, float], tuple[float, float]]] = (
+    (0.03, 0.07),
+    (0.05, 0.15),
+    (-0.05, 0.06),
+)
+
+
+def waist_fist(params: MotionParams = CALIBRATED) -> tuple[float, float, float]:
+    """Where the hands-on-the-waist position puts the left wrist for a dancer of average
+    proportions (Winter's, upright, no style offsets): (outward, up, forward) from the left hip
+    joint, in fractions of the height. :data:`WAIST_BOX` bounds it."""
+    from robodance.pose.corpus.body import CHANNELS, Dancer, forward_kinematics
+
+    h = 1.63
+    d = Dancer("average", h, 0.054 * h, 0.245 * h, 0.246 * h, 0.039 * h, 0.288 * h, 0.118 * h, 0.186 * h,
+               0.146 * h, 1.0, 0.5, 0.0, 0.0, 1.0, 0.0, 0.5, 60.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0)  # fmt: skip
+    q = {k: np.array([v]) for k, v in CHANNELS.items()}
+    for k, v in zip(("plane", "elev", "rot", "elbow"), carriage("waist", params), strict=True):
+        q[f"l_{k}"] = np.array([v])
+    pts = forward_kinematics(d, q, np.zeros(1))[0]
+    off = (pts[7] - pts[11]) / h
+    return float(off[0]), float(off[1]), float(off[2])
+
+
+def waist_ok(params: MotionParams) -> bool:
+    """Whether the waist position of these parameters keeps the fist on the waist."""
+    return all(lo <= v <= hi for v, (lo, hi) in zip(waist_fist(params), WAIST_BOX, strict=True))
+
 
 #: SD (deg) of a dancer's own offsets to each arm position (plane, elev, rot, elbow): no two
 #: dancers hold natyarambhe quite alike.
@@ -63,11 +125,16 @@ _SIGN: Final[dict[str, float]] = {"l": 1.0, "r": -1.0}  # + x is the dancer's le
 _OTHER: Final[dict[str, str]] = {"l": "r", "r": "l"}
 
 
+#: Scale of the style offsets of the positions where the hand touches the body (the fist on the
+#: the waist): dancers vary the elbow there only a little, or the fist would sink into the waist.
+_CONTACT_STYLE: Final[dict[str, float]] = {"waist": 0.35}
+
+
 @functools.cache
 def _pose_style(style_seed: int, pose: str) -> npt.NDArray[np.float64]:
     """A dancer's own offsets (deg) to an arm position, the same in every take."""
     rng = np.random.default_rng([style_seed, list(ARM_POSES).index(pose)])
-    out: npt.NDArray[np.float64] = rng.normal(0.0, _POSE_STYLE_SD)
+    out: npt.NDArray[np.float64] = rng.normal(0.0, _POSE_STYLE_SD) * _CONTACT_STYLE.get(pose, 1.0)
     return out
 
 
@@ -88,6 +155,7 @@ class Phrase:
         stance: The leg channels of the posture the dancer is in (stamps lift from it).
         home: (x, z) m, where on the floor this segment is danced.
         clock: Nominal -> performed time (tempo drift); None: no drift.
+        params: The motion-model parameters (arm carriage, aramandi depth, timing jitter).
     """
 
     strokes: int
@@ -104,13 +172,15 @@ class Phrase:
     home: tuple[float, float] = (0.0, 0.0)
     clock: Callable[[float], float] | None = None
     _jitter: dict[int, float] = field(default_factory=dict)
+    params: MotionParams = CALIBRATED
 
     # -- time -------------------------------------------------------------------------------
     def time(self, s: float) -> float:
         """Time (s) at which stroke ``s`` of this phrase is danced (with the dancer's timing)."""
         q = round(s * 8)
         if q not in self._jitter:
-            self._jitter[q] = float(self.rng.normal(self.dancer.lag, self.dancer.timing_jitter))
+            sd = self.dancer.timing_jitter * self.params.timing_jitter
+            self._jitter[q] = float(self.rng.normal(self.dancer.lag, sd))
         nominal = self.t0 + s * self.stroke_s
         return (self.clock(nominal) if self.clock else nominal) + self._jitter[q]
 
@@ -176,7 +246,7 @@ class Phrase:
     # -- posture helpers --------------------------------------------------------------------
     def arm(self, side: str, pose: str, *, elev: float = 0.0, plane: float = 0.0) -> dict[str, float]:
         """Channels of one arm in a named position (with the dancer's style and offsets)."""
-        p, e, r, el = np.asarray(ARM_POSES[pose]) + _pose_style(self.dancer.style_seed, pose)
+        p, e, r, el = np.asarray(carriage(pose, self.params)) + _pose_style(self.dancer.style_seed, pose)
         if pose in _STRAIGHT:
             el += self.dancer.elbow_soft
         if pose in _SHOULDER_HEIGHT:
@@ -206,7 +276,7 @@ class Phrase:
     def aramandi(self) -> dict[str, float]:
         """Half-sitting, knees turned out over the toes; torso upright with the dancer's lean."""
         d = self.dancer
-        knee = 40.0 + 35.0 * d.depth
+        knee = self.params.aramandi_knee + self.params.aramandi_depth * d.depth
         legs = {
             f"{s}_{k}": v
             for s in "lr"
