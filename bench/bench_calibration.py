@@ -164,7 +164,10 @@ def error(stats: dict[str, float], target: dict[str, float]) -> float:
 
 #: Parameter -> first step of the coordinate search. The speed caps (``arm_vmax``, ``elbow_vmax``)
 #: are not searched: they already give the recorded speeds (bench/results/corpus.md), and with
-#: them free the search traded the wrists' peak speed for the hold statistics.
+#: them free the search traded the wrists' peak speed for the hold statistics. Nor is the tempo
+#: drift: the accompaniment keeps the thala's tempo (2 %, docs/corpus.md), and the search drove it
+#: to 6.5 % for a small gain in the periodicity's strength. Nor is the bent arms' elbow: more
+#: flexion brings the hand at the chest into the chest (tests/pose/test_corpus_anatomy.py).
 STEPS: dict[str, float] = {
     "stretched_elbow": 8.0,
     "stretched_elev": 4.0,
@@ -173,7 +176,6 @@ STEPS: dict[str, float] = {
     "waist_elev": 6.0,
     "waist_plane": 10.0,
     "waist_rot": 10.0,
-    "bent_elbow": 6.0,
     "first_variation": 2.0,
     "move_fraction": 0.08,
     "move_max": 0.15,
@@ -181,7 +183,6 @@ STEPS: dict[str, float] = {
     "root_sway": 0.004,
     "aramandi_knee": 6.0,
     "slow_share": 0.1,
-    "tempo_drift": 0.015,
     "timing_jitter": 0.5,
 }
 

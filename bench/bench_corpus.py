@@ -526,23 +526,23 @@ def main(argv: list[str] | None = None) -> int:
 #: (30 minutes, seed 0); re-read it against the table whenever the corpus changes.
 DIFFERENCES = """The corpus is calibrated (bench/results/calibration.md: its motion parameters
 fitted to dancer D1, reported on D2); this table pools both dancers. Where it is close: joint
-speeds (wrist, elbow, pelvis: overlap 0.8-0.9; wrist p95 2.5 vs 2.4 m/s), torso lean, body travel
-(0.8-0.9), and the soft natyarambhe of the stretched arms (kuditta nattal elbow p50 43° vs 48°).
+speeds (wrist, elbow, pelvis: overlap 0.8-0.9; wrist p95 2.4 vs 2.4 m/s), torso lean, body travel
+(0.8-0.9), and the stretched arms of kuditta nattal (elevation p50 90° vs 93°).
 
 Where it still differs, and why:
 
-- **Arm positions.** Elbow p50 58° vs 94°: the recorded flexion is bimodal (stretched / bent) and
+- **Arm positions.** Elbow p50 50° vs 94°: the recorded flexion is bimodal (stretched / bent) and
   the recordings are mostly kuditta tattal and joining with the hands on the waist (6 + 5 of the
   18 takes), a family mix the corpus (eleven families dealt evenly, no kuditta tattal) does not
   have; the recorded bent arms are also higher and further forward (shoulder plane p50 25° vs
-  3°) than a fist resting on a waist of Winter's proportions allows.
+  -4°) than a fist resting on a waist of Winter's proportions allows.
 - **Per family**, the corpus dances every variation of a family while each Kinect family is one
   take of one variation (natta and tei tei dhatta: stretched arms recorded, mostly hands on the
   waist in the corpus's first variations).
 - **Head.** The Kinect skeleton does not resolve head rotation (side tilt within ±1°), so the
   comparison cannot confirm the corpus's head movement.
-- **Periodicity.** The corpus repeats its phrases more regularly (autocorrelation peak p50 0.49 vs
-  0.10) and faster (dominant period 2.9 vs 4.8 s): exactly repeated phrases on a beat grid, in
+- **Periodicity.** The corpus repeats its phrases more regularly (autocorrelation peak p50 0.48 vs
+  0.10) and faster (dominant period 3.2 vs 4.8 s): exactly repeated phrases on a beat grid, in
   all three speeds."""
 
 

@@ -93,12 +93,13 @@ def test_follow_and_mount_are_for_a_single_arm() -> None:
         retarget_poses(poses, bad)
 
 
-def _arm_error(name: str, **options: object) -> float:
-    """Median of the upper-arm and forearm errors (deg) of 24 s of corpus on arm ``name``, in the
-    metric's view (mirrored and upside down as the dance was retargeted)."""
+def _arm_error(name: str, motion: str = "calibrated", **options: object) -> float:
+    """Median of the upper-arm and forearm errors (deg) of 24 s of corpus (``motion``: its
+    parameters) on arm ``name``, in the metric's view (mirrored and upside down as the dance was
+    retargeted)."""
     cfg = load_robot(name)
     rm = load_model(cfg)
-    (poses,) = synthesize(0.4, 0)
+    (poses,) = synthesize(0.4, 0, motion=motion)
     chor = retarget_poses(poses, cfg, model=rm, verify=False, **options)
     back = forward_keypoints(cfg, chor.positions, poses.fps, model=rm)
     e = bone_angle_errors(poses, back, mirror=chor.source["mirrored"], upright=chor.source["upright"])
@@ -124,5 +125,9 @@ def test_a_corpus_dance_on_an_arm_meets_the_goal(name: str) -> None:
 
 def test_upright_is_what_makes_a_desk_arm_follow() -> None:
     """Followed as they are, a dancer's hanging arms point the desk arm into its table: measured
-    2.4 deg upright against 20 deg hanging on this dance (trossen_wx250s)."""
-    assert _arm_error(WX250S) <= 5.0 < _arm_error(WX250S, arm_mount="hanging")
+    2.4 deg upright against 20 deg hanging on this dance (trossen_wx250s). The dance is the
+    hand-tuned corpus's take (generator 1), whose arms hang for much of it: on the calibrated take
+    of the same seed, which holds them up or on the waist, the hanging mount too follows within
+    5 deg (4.4 deg measured)."""
+    hanging = _arm_error(WX250S, "hand_tuned", arm_mount="hanging")
+    assert _arm_error(WX250S, "hand_tuned") <= 5.0 < hanging

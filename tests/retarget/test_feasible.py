@@ -65,12 +65,12 @@ def _min_distance(rm: RobotModel, qs: np.ndarray) -> float:
 
 
 #: The calibrated corpus (issue 19) dances take 0 of seed 0 with longer moves and other timing;
-#: on the WX250s the servo tracker's torque budget then lets the shoulder reach 8.4-9.2 N·m at
-#: 4 frames (limit 8.2): where the budget's interval and the kinematic one do not meet, the
+#: on the WX250s the servo tracker's torque budget then lets the shoulder reach 8.3-9.1 N·m at
+#: 2 frames (limit 8.2): where the budget's interval and the kinematic one do not meet, the
 #: tracker falls back to the kinematic speed. A retargeting limit, reported, not hidden.
 TORQUE_GAP = pytest.mark.xfail(
     strict=True,
-    reason="servo tracker exceeds the WX250s shoulder torque (up to 9.2 vs 8.2 N·m) on the calibrated corpus take",
+    reason="servo tracker exceeds the WX250s shoulder torque (up to 9.1 vs 8.2 N·m) on the calibrated corpus take",
 )
 
 

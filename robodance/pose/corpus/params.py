@@ -59,7 +59,7 @@ class MotionParams:
         move_fraction: Share of the time between two keys that the move into the second takes,
             for the least sharp dancer (the sharpest takes 0.3 less); the rest is the hold.
         move_max: Longest automatic move for the least sharp dancer (the sharpest: 0.25 s less).
-        sway: Scale of every joint's slow micro-motion (breathing, balance).
+        sway: Scale of the slow micro-motion (breathing, balance) of the arms, torso and head.
         root_sway: The body's drift on the floor, m per unit of a dancer's ``sway``.
         aramandi_knee: Knee flexion of the shallowest aramandi; aramandi_depth: how much deeper
             the deepest dancer sits.

@@ -220,15 +220,17 @@ def _vmax(channel: str, params: MotionParams = CALIBRATED) -> float:
     return _VMAX["head" if channel.startswith("head_") else "root"]
 
 
-#: Micro-motion SD per channel group, × the dancer's ``sway`` and the motion parameters' ``sway``
-#: (deg); the root's drift is the parameters' ``root_sway`` (m per unit of the dancer's sway).
+#: Micro-motion SD per channel group, × the dancer's ``sway`` and (but for the legs) the motion
+#: parameters' ``sway`` (deg); the root's drift is the parameters' ``root_sway`` (m per unit of the
+#: dancer's sway).
 _SWAY: Final[dict[str, float]] = {"arm": 1.0, "torso": 0.5, "head": 0.8, "leg": 0.3}
 
 
 def _sway_amp(channel: str, dancer: Dancer, params: MotionParams = CALIBRATED) -> float:
     if channel.startswith(("l_", "r_")):
-        group = "leg" if channel[2:] in ("turn", "thigh", "knee") else "arm"
-        return _SWAY[group] * dancer.sway * params.sway
+        if channel[2:] in ("turn", "thigh", "knee"):  # the stance: still between the stamps
+            return _SWAY["leg"] * dancer.sway
+        return _SWAY["arm"] * dancer.sway * params.sway
     if channel in ("root_x", "root_z"):
         return params.root_sway * dancer.sway
     if channel.startswith("torso_"):
