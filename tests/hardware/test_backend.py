@@ -100,3 +100,37 @@ def test_a_watchdog_stop_of_every_servo_is_one_short_line(
     assert msg.startswith(f"{name_servos(be.ids, be.label)} stopped by the Bus Watchdog")
     assert not any(j in msg for j in robot.joint_names)
     assert len(msg) < 200
+
+
+@serial_group
+def test_a_host_stalled_past_the_deadline_still_reads_the_answers_waiting(
+    robot: RobotConfig, make_vbus: Callable[..., VBus], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Fault injection: the host is descheduled (a loaded machine, a GC pause) right after it sends
+    a Sync Read, and wakes past the read's deadline. The servos answered in time: their status
+    packets wait in the host's own buffer, and they count (they used to read as silence, and three
+    such stalls in a row as a lost bus that stopped the robot)."""
+    import threading
+    import time as real_time
+
+    from robodance.backends.dynamixel import bus as bus_module
+
+    vb = make_vbus(robot)
+    ids = [j.servo_id for j in robot.joints]
+    addr = load_model(robot.joints[0].servo_model)[Reg.PRESENT_POSITION]
+    with DxlBus(vb.port, robot.bus.baud) as bus:
+        assert all(r.data is not None for r in bus.sync_read(addr.address, addr.size, ids).values())
+        calls, real, me = {"n": 0}, real_time.perf_counter, threading.get_ident()
+
+        def stalled() -> float:
+            if threading.get_ident() == me:  # the host; the virtual bus's own thread keeps time
+                calls["n"] += 1
+                if calls["n"] == 2:  # the loop's first look at the clock, after the deadline was set
+                    real_time.sleep(0.3)  # every servo has answered by now (they answer in < 5 ms)
+            return real()
+
+        monkeypatch.setattr(bus_module.time, "perf_counter", stalled)
+        got = bus.sync_read(addr.address, addr.size, ids)
+        monkeypatch.undo()
+        assert calls["n"] >= 2
+        assert {i for i, r in got.items() if r.data is not None} == set(ids)

@@ -63,6 +63,8 @@ _PKT_ID, _PKT_ERROR, _PKT_PARAM0 = 4, 8, 8
 FIRST_ANSWER_S: Final = 2.0
 #: How long a group read waits beyond its wire time, s: the SDK's 2 × LATENCY_TIMER + 2 ms.
 _SYNC_READ_TIMEOUT: Final[float] = 0.034
+#: Reads of bytes already waiting that a group read makes after its deadline (a stalled host).
+_LATE_READS: Final[int] = 4
 #: Status packets remembered for the corruption rate of :meth:`DxlBus.corruption`.
 _REPLY_WINDOW: Final[int] = 200
 
@@ -424,8 +426,19 @@ class DxlBus:
             parser = PacketParser(max_length=64 + size)
             expected = len(ids) * (11 + size)
             deadline = time.perf_counter() + expected * 10.0 / self.baud + _SYNC_READ_TIMEOUT
-            while want and time.perf_counter() < deadline:
-                chunk = self._port.ser.read(max(1, expected - parser.pending))
+            late_reads = 0
+            while want:
+                if time.perf_counter() < deadline:
+                    chunk = self._port.ser.read(max(1, expected - parser.pending))
+                else:
+                    # Past the deadline, what has already arrived still counts: a host that was
+                    # descheduled (a loaded machine, a GC pause) past the timeout must not call
+                    # answers waiting in its own buffer silence (3 in a row read as a lost bus).
+                    waiting = self._port.ser.in_waiting
+                    if not waiting or late_reads >= _LATE_READS:
+                        break
+                    late_reads += 1
+                    chunk = self._port.ser.read(waiting)
                 for pkt in parser.feed(chunk):
                     if pkt.inst == Inst.STATUS:
                         self.replies.append(pkt.crc_ok)
