@@ -69,7 +69,9 @@ class SimBackend(Connects):
 
         self.robot = robot
         if model_path is not None:
-            rm = load_model(dataclasses.replace(robot, mjcf=Path(model_path).resolve()), scene=False)
+            rm = load_model(
+                dataclasses.replace(robot, mjcf=Path(model_path).resolve()), scene=False, support=False
+            )
         else:
             rm = load_model(robot, scene=True)  # the scene file, or one derived (floor, light, front camera)
         self.robot_model: RobotModel = rm

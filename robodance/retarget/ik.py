@@ -38,12 +38,14 @@ from robodance.retarget.posture import Prior, prior_task
 from robodance.robot.collision import (
     COLLISION_TOLERANCE,
     IK_CLEARANCE,
+    SUPPORT_CLEARANCE,
     PairSet,
     collision_pairs,
     distance_jacobian,
     moving_pairs,
     pair_distances,
     pair_names,
+    support_geoms,
 )
 from robodance.robot.model import RobotModel
 
@@ -197,8 +199,9 @@ def _clearance_limit_class() -> type:
             self.detection = detection
             self.gain = gain
             self.all_dofs = np.arange(model.nv)
-            #: Per pair, the distance to keep where it is less than ``min_distance`` (a pair that
-            #: starts closer, at home, keeps what it had there); see :meth:`BoneIK.__init__`.
+            #: Per pair, the distance to keep where it is not ``min_distance``: a pair that starts
+            #: closer, at home, keeps what it had there, and a pair with the support plane keeps
+            #: :data:`~robodance.robot.collision.SUPPORT_CLEARANCE`; see :meth:`BoneIK._home_clearance`.
             self.floor: dict[tuple[int, int], float] = {}
             #: Relaxed (after an infeasible QP): pairs must not close, but need not part.
             self.relaxed = False
@@ -307,14 +310,16 @@ class BoneIK:
 
     def _home_clearance(self, pairs: list[tuple[int, int]]) -> None:
         """A home pose in collision is a config error naming the pair; a pair that is closer than
-        the clearance at home (arms resting close to the body) keeps its home distance instead."""
+        the clearance at home (arms resting close to the body) keeps its home distance instead.
+        Pairs with the support plane (the floor raised by the robot's sag) keep
+        :data:`~robodance.robot.collision.SUPPORT_CLEARANCE`."""
         import mujoco
 
         lim = self.collision_limit
         d = mujoco.MjData(self.model)
         d.qpos[:] = self.rm.qpos(self.rm.config.home)
         mujoco.mj_kinematics(self.model, d)
-        dist = pair_distances(self.model, d, pairs, lim.min_distance)
+        dist = pair_distances(self.model, d, pairs, max(lim.min_distance, SUPPORT_CLEARANCE))
         worst = int(np.argmin(dist)) if len(dist) else -1
         if worst >= 0 and dist[worst] < -COLLISION_TOLERANCE:
             cfg = self.rm.config
@@ -322,12 +327,17 @@ class BoneIK:
                 f"{cfg.path or cfg.name}: the home pose is in collision: {pair_names(self.model, [pairs[worst]])[0]} "
                 f"overlap by {-1000 * dist[worst]:.1f} mm; change the joints' home values"
             )
+        support = support_geoms(self.model)
         for p, x in zip(pairs, dist, strict=True):
-            if x < lim.min_distance:
+            want = SUPPORT_CLEARANCE if support & set(p) else lim.min_distance
+            if x < want:
                 lim.floor[p] = max(0.0, float(x))
-        if lim.floor:
+            elif want != lim.min_distance:
+                lim.floor[p] = want
+        close = [p for p, x in lim.floor.items() if x < lim.min_distance]
+        if close:
             log.info("%d collision pairs start closer than %.0f mm at home; each keeps its home distance: %s",
-                     len(lim.floor), 1000 * lim.min_distance, ", ".join(pair_names(self.model, list(lim.floor))))  # fmt: skip
+                     len(close), 1000 * lim.min_distance, ", ".join(pair_names(self.model, close)))  # fmt: skip
 
     def reset(self, positions: F64) -> None:
         """Set the warm start, (J,) rad."""
@@ -349,9 +359,10 @@ class BoneIK:
         d = self._scratch
         d.qpos[:] = self.rm.qpos(np.asarray(positions, dtype=np.float64))
         mujoco.mj_kinematics(self.model, d)
-        pairs = lim.pair_set.near(d, lim.min_distance)
+        reach = max(lim.min_distance, SUPPORT_CLEARANCE)
+        pairs = lim.pair_set.near(d, reach)
         return not pairs or bool(
-            np.all(pair_distances(self.model, d, pairs, lim.min_distance) >= lim.minimum(pairs) - 1e-9)
+            np.all(pair_distances(self.model, d, pairs, reach) >= lim.minimum(pairs) - 1e-9)
         )
 
     def chain_costs(self, positions: F64 | None, directions: F64, active: npt.NDArray[np.bool_],

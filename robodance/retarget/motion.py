@@ -225,11 +225,14 @@ class ServoTracker:
         * early braking, from the distances and their Jacobians at ``cur``: each pair within
           :data:`DETECTION_DISTANCE` may close no faster than it can stop at the clearance;
         * the path, measured: from ``cur`` through the next frame ``cur + v·Δt`` to where every
-          joint would stop, decelerating together at :data:`_PATH_DECEL` of its limit
-          (``+ v·T/2``, ``T = max_j |v_j| / a_j``), sampled every :data:`_PATH_STEP` rad. Each
-          sample closer than the clearance (up to the next frame) or half of it (the braking
-          what-if) adds ``d + ∂d/∂q·τ·(v' − v) ≥ need`` (``τ``: the sample's time along the
-          path). Measured because the distance between a capsule and a box is not smooth in the
+          joint would stop, each braking at :data:`_PATH_DECEL` of its own limit (joint ``j``
+          stops ``T_j = |v_j| / a_j`` after the next frame), sampled every :data:`_PATH_STEP` rad.
+          Each sample closer than the clearance (up to the next frame) or half of it (the braking
+          what-if) adds ``d + Σ_j ∂d/∂q_j·λ_j·(v'_j − v_j) ≥ need`` (``λ_j = Δt + min(s, T_j)``
+          at ``s`` into the braking: how far the sample moves per unit of the joint's speed). A
+          slow joint (a wrist with a low acceleration limit) no longer stretches the what-if of
+          the others: braking together, every joint ran on for the slowest one's time, and a
+          shoulder next to the floor chattered between full acceleration and full braking. Measured because the distance between a capsule and a box is not smooth in the
           joint angles, and prediction misses a hand swinging around a corner; up to
           :data:`_SQP_ITERATIONS` rounds.
         """
@@ -288,9 +291,10 @@ class ServoTracker:
         """The bounds ``(g, h, weight)``, ``g·v' ≤ h``, of the samples of the path from ``cur`` at
         speeds ``v`` that come too close (see :meth:`_clear`)."""
         dt = self.dt
-        stop_time = float(np.max(np.abs(v) / (_PATH_DECEL * self.amax), initial=0.0))
-        total = dt + 0.5 * stop_time
-        span = float(np.max(np.abs(v), initial=0.0)) * total
+        decel = _PATH_DECEL * self.amax
+        stop = np.abs(v) / decel  # (J,) each joint's own braking time
+        total = dt + float(stop.max(initial=0.0))
+        span = float(np.max(np.abs(v) * (dt + 0.5 * stop), initial=0.0))  # the farthest joint's travel
         n = int(min(max(math.ceil(span / _PATH_STEP), 1), _PATH_MAX_SAMPLES))
         taus = np.union1d(total * np.arange(1, n + 1) / n, [dt])
         out: list[tuple[F64, float, float]] = []
@@ -298,7 +302,11 @@ class ServoTracker:
             ahead = tau > dt + 1e-12
             need = self.clearance * (_PATH_FRACTION if ahead else _END_FRACTION)
             weight = _W_PATH if ahead else _W_NEXT
-            q = cur + v * tau
+            # Up to the next frame at v, then each joint braking at its own limit until it stops;
+            # lever: how far joint j's place at tau moves per unit of its speed v'_j.
+            s = np.minimum(max(tau - dt, 0.0), stop)
+            lever = min(tau, dt) + s
+            q = cur + v * lever - 0.5 * np.sign(v) * decel * s * s
             pairs = self._near(q, need)
             if not pairs:
                 continue
@@ -306,7 +314,7 @@ class ServoTracker:
             low = np.flatnonzero(dist < need)
             if low.size:
                 rows = self._jacobian(pairs, dist, fromto, low)
-                out += [(-r * tau, float(dist[i] - need + r @ v * tau), weight)
+                out += [(-r * lever, float(dist[i] - need + (r * lever) @ v), weight)
                         for r, i in zip(rows, low, strict=True)]  # fmt: skip
         return out
 

@@ -37,12 +37,15 @@ __all__ = [
     "COLLISION_TOLERANCE",
     "IK_CLEARANCE",
     "RETARGET_CLEARANCE",
+    "SUPPORT",
+    "SUPPORT_CLEARANCE",
     "PairSet",
     "collision_pairs",
     "distance_jacobian",
     "moving_pairs",
     "pair_distances",
     "pair_names",
+    "support_geoms",
 ]
 
 
@@ -55,6 +58,28 @@ IK_CLEARANCE: Final[float] = 0.01
 #: linear interpolation between frames included (what ``retarget_poses`` verifies and the tests
 #: assert): the IK's 1 cm less what the chord between two frames can cut off.
 RETARGET_CLEARANCE: Final[float] = 0.005
+
+
+#: Name of the support plane of a robot-only model (:func:`robodance.robot.model.load_model`):
+#: the floor raised by the robot's sag under gravity (:func:`robodance.robot.model.gravity_sag`).
+#: A collision geom like any other, so every pair with it is a pair of :func:`collision_pairs`:
+#: the IK, the servo tracker and the checker keep the moving links above it as they keep them
+#: apart from each other.
+SUPPORT: Final[str] = "robodance/floor+sag"
+#: Distance (m) the retargeter's IK keeps from the support plane: twice :data:`IK_CLEARANCE`, so
+#: that the servo tracker (which keeps :data:`IK_CLEARANCE`) has room where it lags the IK. With
+#: the same clearance a WX250s arm pressed down toward its table by a dancer's raised arm
+#: chattered between full acceleration and full braking against the plane and broke its
+#: shoulder's torque limit on the demo dance (9.5 N·m against 8.2).
+SUPPORT_CLEARANCE: Final[float] = 2 * IK_CLEARANCE
+
+
+def support_geoms(m: mujoco.MjModel) -> set[int]:
+    """The geom ids of the support plane :data:`SUPPORT` (none in a scene or a plain MJCF)."""
+    import mujoco
+
+    g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, SUPPORT)
+    return {int(g)} if g >= 0 else set()
 
 
 def _parent_weld(m: mujoco.MjModel, body: int) -> int:

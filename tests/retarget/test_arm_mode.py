@@ -12,11 +12,11 @@ import pytest
 from robodance.errors import ConfigError, UsageError
 from robodance.pose.corpus import synthesize
 from robodance.pose.sequence import PoseSequence
-from robodance.pose.skeleton import NUM_KEYPOINTS, index_of
 from robodance.retarget import forward_keypoints, load_model, retarget_poses
 from robodance.retarget.follow import expressiveness, robot_arm_side
 from robodance.retarget.metrics import bone_angle_errors
 from robodance.robot.config import load_robot
+from tests.retarget.trajectories import sideways_arms
 from tests.robots import ARMS, robot_id
 
 pytest.importorskip("mujoco")
@@ -28,22 +28,7 @@ def _one_arm_waves(side: str, fps: float = 30.0, seconds: float = 3.0) -> PoseSe
     """A dancer facing the camera whose ``side`` arm sweeps from hanging to straight out
     sideways and back while the other arm hangs still."""
     t = int(fps * seconds)
-    kp = np.zeros((t, NUM_KEYPOINTS, 3), dtype=np.float32)
-
-    def put(name: str, x: float | np.ndarray, y: float | np.ndarray) -> None:
-        kp[:, index_of(name), 0], kp[:, index_of(name), 1], kp[:, index_of(name), 2] = x, y, 1.0
-
-    put("nose", 320.0, 105.0)
-    put("neck", 320.0, 160.0)
-    put("r_hip", 285.0, 330.0)
-    put("l_hip", 355.0, 330.0)
-    for s, x0, out in (("r", 260.0, -1.0), ("l", 380.0, 1.0)):  # the dancer's right is image left
-        put(f"{s}_shoulder", x0, 160.0)
-        angle = (0.5 - 0.5 * np.cos(np.linspace(0, 2 * np.pi, t))) * np.pi / 2 if s == side else np.zeros(t)
-        ex, ey = x0 + out * 90 * np.sin(angle), 160 + 90 * np.cos(angle)
-        put(f"{s}_elbow", ex, ey)
-        put(f"{s}_wrist", ex + out * 80 * np.sin(angle), ey + 80 * np.cos(angle))
-    return PoseSequence(keypoints=kp, fps=fps, frame="pixels", image_size=(640, 480))
+    return sideways_arms({side: (0.5 - 0.5 * np.cos(np.linspace(0, 2 * np.pi, t))) * np.pi / 2}, fps)
 
 
 def test_the_robot_arm_side_and_the_more_expressive_dancer_arm() -> None:

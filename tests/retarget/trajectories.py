@@ -15,7 +15,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from robodance.pose.skeleton import index_of
+from robodance.pose.sequence import PoseSequence
+from robodance.pose.skeleton import NUM_KEYPOINTS, index_of
 from robodance.robot.config import RobotConfig
 
 F64 = npt.NDArray[np.float64]
@@ -115,3 +116,26 @@ def contact_frames(
         return n
     finally:
         m.geom_margin[:] = saved  # type: ignore[attr-defined]
+
+
+def sideways_arms(angles: dict[str, F64], fps: float = 30.0) -> PoseSequence:
+    """A dancer facing the camera whose straight arms swing in the image plane: per side (``"r"``,
+    ``"l"``) the (T,) angle of the arm from hanging (0) out to the side (π/2) and up (π); a side
+    not given hangs still."""
+    t = len(next(iter(angles.values())))
+    kp = np.zeros((t, NUM_KEYPOINTS, 3), dtype=np.float32)
+
+    def put(name: str, x: float | F64, y: float | F64) -> None:
+        kp[:, index_of(name), 0], kp[:, index_of(name), 1], kp[:, index_of(name), 2] = x, y, 1.0
+
+    put("nose", 320.0, 105.0)
+    put("neck", 320.0, 160.0)
+    put("r_hip", 285.0, 330.0)
+    put("l_hip", 355.0, 330.0)
+    for s, x0, out in (("r", 260.0, -1.0), ("l", 380.0, 1.0)):  # the dancer's right is image left
+        put(f"{s}_shoulder", x0, 160.0)
+        angle = angles.get(s, np.zeros(t))
+        ex, ey = x0 + out * 90 * np.sin(angle), 160 + 90 * np.cos(angle)
+        put(f"{s}_elbow", ex, ey)
+        put(f"{s}_wrist", ex + out * 80 * np.sin(angle), ey + 80 * np.cos(angle))
+    return PoseSequence(keypoints=kp, fps=fps, frame="pixels", image_size=(640, 480))

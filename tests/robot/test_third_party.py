@@ -12,13 +12,12 @@ from types import ModuleType
 import numpy as np
 import pytest
 
-from robodance.errors import PlayFailed
 from robodance.pose.sequence import PoseSequence
 from robodance.pose.skeleton import index_of
 from robodance.retarget.views import forward_keypoints
 from robodance.robot.config import load_robot
 from robodance.robot.model import load_model
-from tests.robots import ALL_ROBOTS, ARMS, HERE, THIRD_PARTY, THIRD_PARTY_CONFIGS, robot_id
+from tests.robots import ALL_ROBOTS, HERE, THIRD_PARTY, THIRD_PARTY_CONFIGS, robot_id
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -264,22 +263,14 @@ def _demo(seconds: float) -> PoseSequence:
     return p.slice(0, min(p.num_frames, round(seconds * p.fps)))
 
 
-_ARM_ON_TABLE = pytest.mark.xfail(
-    strict=True,
-    raises=PlayFailed,
-    reason="issue 11 item 3 not done for arms: the retargeter does not keep clear of the floor yet, and "
-    "in simulation the arm sags below its command under gravity; its gripper touches the table",
-)
-
-
-@pytest.mark.parametrize(
-    "toml", [pytest.param(t, marks=_ARM_ON_TABLE) if t in ARMS else t for t in ALL_ROBOTS], ids=robot_id
-)
+@pytest.mark.parametrize("toml", ALL_ROBOTS, ids=robot_id)
 def test_plays_the_demo_dance_standing_up(toml: str) -> None:
     """The ``make demo`` dance, retargeted and played in simulation on every robot: completed,
     nothing fell, leaned or touched the floor but the feet or stand (the play would raise
     PlayFailed). Humanoids stand (on their stands where the config says ``base = "fixed"``);
-    the desk arms stand up from their base (arm mode) but still put the gripper on the table."""
+    the desk arms stand up from their base (arm mode), and where the dancer raises an arm they
+    reach down toward the table no lower than its support plane (the floor raised by the arm's
+    sag under gravity): the gripper stays off the table although the arm sags in simulation."""
     from robodance.backends.sim import SimBackend
     from robodance.play import play
     from robodance.retarget import retarget_poses
