@@ -17,7 +17,10 @@ A pair counts when
   the joint). This is also mink's rule.
 
 Distances are ``mj_geomDistance``: the signed distance between the two geoms' surfaces, m,
-negative when they penetrate (MuJoCo ≥ 3.1.6).
+negative when they penetrate (MuJoCo ≥ 3.1.6). A link's distance to the support plane
+:data:`SUPPORT` (the floor, in the robot-only model) is the lesser of that and its distance at
+the pose as its position servos hold it under gravity (:func:`sagged`): what it keeps from the
+floor as it will really stand, in simulation or on the servos.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ __all__ = [
     "moving_pairs",
     "pair_distances",
     "pair_names",
+    "sagged",
     "support_geoms",
 ]
 
@@ -61,16 +65,14 @@ RETARGET_CLEARANCE: Final[float] = 0.005
 
 
 #: Name of the support plane of a robot-only model (:func:`robodance.robot.model.load_model`):
-#: the floor raised by the robot's sag under gravity (:func:`robodance.robot.model.gravity_sag`).
-#: A collision geom like any other, so every pair with it is a pair of :func:`collision_pairs`:
-#: the IK, the servo tracker and the checker keep the moving links above it as they keep them
-#: apart from each other.
-SUPPORT: Final[str] = "robodance/floor+sag"
-#: Distance (m) the retargeter's IK keeps from the support plane: twice :data:`IK_CLEARANCE`, so
-#: that the servo tracker (which keeps :data:`IK_CLEARANCE`) has room where it lags the IK. With
-#: the same clearance a WX250s arm pressed down toward its table by a dancer's raised arm
-#: chattered between full acceleration and full braking against the plane and broke its
-#: shoulder's torque limit on the demo dance (9.5 N·m against 8.2).
+#: the floor of the scene the robot plays in. A collision geom like any other, so every pair with
+#: it is a pair of :func:`collision_pairs`: the IK, the servo tracker and the checker keep the
+#: moving links above it as they keep them apart from each other; :func:`pair_distances` measures
+#: a link's distance to it at the pose as the servos hold it under gravity (:func:`sagged`).
+SUPPORT: Final[str] = "robodance/support"
+#: Distance (m) the retargeter's IK keeps from the support plane (as the servos hold the links):
+#: twice :data:`IK_CLEARANCE`, so that the servo tracker, which keeps :data:`IK_CLEARANCE` and
+#: lags the IK where a slow joint (a wrist) cannot follow it, has room before it must brake.
 SUPPORT_CLEARANCE: Final[float] = 2 * IK_CLEARANCE
 
 
@@ -80,6 +82,90 @@ def support_geoms(m: mujoco.MjModel) -> set[int]:
 
     g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, SUPPORT)
     return {int(g)} if g >= 0 else set()
+
+
+def _servo_stiffness(m: mujoco.MjModel) -> tuple[F64, F64]:
+    """(nv,) stiffness ``kp`` (N·m/rad; 0: no position servo, counted stiff) and friction loss of
+    every dof a position actuator drives."""
+    import mujoco
+
+    kp = np.zeros(m.nv)
+    for a in range(m.nu):
+        if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
+            continue
+        gain = float(m.actuator_gainprm[a, 0])
+        if int(m.actuator_biastype[a]) != int(mujoco.mjtBias.mjBIAS_AFFINE) or gain <= 0:
+            continue
+        if abs(float(m.actuator_biasprm[a, 1]) + gain) > 1e-9 * max(1.0, gain):
+            continue  # not a position servo
+        j = int(m.actuator_trnid[a, 0])
+        if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE):
+            kp[int(m.jnt_dofadr[j])] = gain
+    return kp, np.asarray(m.dof_frictionloss, dtype=np.float64)
+
+
+#: Fixed-point rounds of :func:`sagged` (the sag lengthens the lever it sags by: one round left
+#: the WX250s up to 10 % short of the sag measured in simulation).
+_SAG_ROUNDS: Final[int] = 3
+#: A scratch ``MjData`` per model for :func:`sagged` (model, data), the last few used.
+_SCRATCH: list[tuple[mujoco.MjModel, mujoco.MjData]] = []
+
+
+def _scratch(m: mujoco.MjModel) -> mujoco.MjData:
+    import mujoco
+
+    for model, data in _SCRATCH:
+        if model is m:
+            return data
+    data = mujoco.MjData(m)
+    _SCRATCH.insert(0, (m, data))
+    del _SCRATCH[4:]
+    return data
+
+
+def sagged(m: mujoco.MjModel, d: mujoco.MjData) -> mujoco.MjData:
+    """The pose in ``d`` as the position servos really hold it against gravity: a scratch
+    ``MjData`` (reused per model; ``mj_kinematics`` done) at the sagged pose.
+
+    A servo of stiffness ``kp`` (the MJCF actuator's gain) holding its joint's gravity torque
+    ``τ_g`` settles ``τ_g/kp`` away from its command, and its friction loss ``f`` may leave it up to
+    ``f/kp`` further; the sagged pose is found by a few fixed-point rounds (the torques at the
+    sagged pose: the sag lengthens the lever it sags by). Dofs without a position servo count as
+    stiff. Measured in simulation (``tests/robot/test_support.py``): held at random poses, no
+    collision geom comes closer to the floor than at this pose; the WX250s (kp 50) sinks up to
+    64 mm stretched out level, 4 mm folded near its home.
+
+    Args:
+        m, d: Model and data at the pose (``qpos`` set).
+    """
+    import mujoco
+
+    s = _scratch(m)
+    s.qpos[:] = d.qpos
+    kp, friction = _servo_stiffness(m)
+    servo = np.flatnonzero(kp > 0)
+    if not servo.size or not np.any(m.opt.gravity):
+        mujoco.mj_kinematics(m, s)
+        return s
+    adr = np.asarray(m.jnt_qposadr[m.dof_jntid[servo]], dtype=np.int64)
+    jac = np.zeros((3, m.nv))
+    weight = np.asarray(m.opt.gravity, dtype=np.float64)
+    turn = np.zeros(servo.size)
+    for _ in range(_SAG_ROUNDS):
+        s.qpos[:] = d.qpos
+        s.qpos[adr] += turn
+        mujoco.mj_kinematics(m, s)
+        mujoco.mj_comPos(m, s)
+        force = np.empty(servo.size)  # gravity's generalized force on each servo's dof
+        for k, dof in enumerate(servo):
+            sub = int(m.dof_bodyid[dof])
+            mujoco.mj_jacSubtreeCom(m, s, jac, sub)
+            force[k] = float(m.body_subtreemass[sub]) * float(weight @ jac[:, dof])
+        turn = (force + np.sign(force) * friction[servo]) / kp[servo]
+    s.qpos[:] = d.qpos
+    s.qpos[adr] += turn
+    mujoco.mj_kinematics(m, s)
+    return s
 
 
 def _parent_weld(m: mujoco.MjModel, body: int) -> int:
@@ -151,7 +237,8 @@ def pair_distances(
         pairs: (P,) geom id pairs.
         distmax: Distances at or beyond this (m) come back as ``distmax`` (cheaper).
         fromto: Optional (P, 6) output: the nearest points, on geom 1 then on geom 2, world
-            frame, m (NaN where the distance is ``distmax``).
+            frame, m (NaN where the distance is ``distmax``; for a pair with the support plane,
+            at the pose its distance was measured at).
 
     Returns:
         (P,) distances, m; negative: penetration depth.
@@ -160,11 +247,20 @@ def pair_distances(
 
     out = np.empty(len(pairs))
     buf = np.zeros(6)
+    support = support_geoms(m)
+    low: mujoco.MjData | None = None  # the pose as the servos hold it under gravity, once needed
     for k, (g1, g2) in enumerate(pairs):
         out[k] = mujoco.mj_geomDistance(m, d, g1, g2, distmax, buf)
         if fromto is not None:
             # mj_geomDistance leaves the buffer as it was for a pair at distmax.
             fromto[k] = buf if out[k] < distmax else np.nan
+        if g1 in support or g2 in support:
+            low = sagged(m, d) if low is None else low
+            sag = mujoco.mj_geomDistance(m, low, g1, g2, distmax, buf)
+            if sag < out[k]:  # nearer as the servos hold it: that distance, and its nearest points
+                out[k] = sag
+                if fromto is not None:
+                    fromto[k] = buf
     return out
 
 

@@ -18,7 +18,6 @@ Every mismatch is a one-line :class:`~robodance.errors.ConfigError` naming the f
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import logging
 import math
 from dataclasses import dataclass, field
@@ -40,7 +39,6 @@ __all__ = [
     "KEYPOINT_SITE_PREFIX",
     "SUPPORT",
     "RobotModel",
-    "gravity_sag",
     "load_mjmodel",
     "load_model",
     "measure_servo_lag",
@@ -100,10 +98,8 @@ class RobotModel:
         keyframe: Id of the reference keyframe, -1 when there is none (``qpos0``).
         held_actuators: Actuators that drive no config joint: held at ``held_ctrl``.
         held_ctrl: Their controls (the keyframe's, or the reference position of their joint).
-        floor: Height (m) of the floor the robot stands on (the scene's), None without one.
-        sag: How far (m) any collision geom may sink below its commanded place under gravity
-            (:func:`gravity_sag`); the robot-only model's support plane :data:`SUPPORT` lies
-            this far above ``floor``.
+        floor: Height (m) of the floor the robot stands on (the scene's), where the robot-only
+            model has its support plane :data:`SUPPORT`; None without one.
     """
 
     config: RobotConfig
@@ -119,7 +115,6 @@ class RobotModel:
     held_actuators: I64 = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     held_ctrl: F64 = field(default_factory=lambda: np.zeros(0))
     floor: float | None = None
-    sag: float = 0.0
 
     @property
     def mjcf_range(self) -> F64:
@@ -328,94 +323,14 @@ def _add_support(spec: mujoco.MjSpec, height: float) -> None:
                             rgba=[0.0, 0.0, 0.0, 0.0])  # fmt: skip
 
 
-def gravity_sag(rm: RobotModel) -> float:
-    """How far (m) a point of a collision geom moved by the config joints can sink below where the
-    joint angles put it, holding still under gravity on its position servos, at any pose: a bound
-    computed from the model.
-
-    A position servo of stiffness ``kp`` (the MJCF actuator's gain) holding a gravity torque ``τ``
-    deflects by ``τ/kp``, and gear friction ``f`` (``frictionloss``) may leave it up to ``f/kp``
-    short of that. Joint ``j`` carries at most ``g·Σ m_b·r_b`` over the bodies ``b`` it moves,
-    ``r_b`` the length of the chain of joint anchors from ``j`` to ``b``'s centre of mass (the
-    lever of the arm stretched out level); a deflection ``δq_j`` lowers a point of a collision
-    geom at most ``δq_j·R_j``, ``R_j`` the chain length from ``j`` to the geom's farthest point.
-    The sag is the largest ``Σ_j δq_j·R_j`` of a geom, over the joints that move it. A joint
-    whose axis is vertical with every config joint above it vertical too (a base yaw) carries no
-    gravity torque; a joint without a position actuator (``kp`` unknown) is counted as stiff.
-    Measured in simulation (``tests/robot/test_support.py``): the WX250s (kp 50) sinks up to
-    60 mm against a bound of 77 mm, the SO-ARM100 9 mm against 14 mm.
-    """
-    import mujoco
-
-    m = rm.model
-    d = mujoco.MjData(m)
-    d.qpos[:] = rm.qpos(rm.config.home)
-    mujoco.mj_kinematics(m, d)
-    g = float(np.linalg.norm(m.opt.gravity))
-    if g == 0.0:
-        return 0.0
-    down = np.asarray(m.opt.gravity) / g
-    parent = np.asarray(m.body_parentid)
-    config_joints = {int(j) for j in rm.joint_ids}
-
-    def path(body: int, top: int) -> list[int]:
-        """Bodies from ``top`` (excluded) down to ``body``; empty when ``body`` is not below it."""
-        out: list[int] = []
-        while body != top:
-            if body == 0:
-                return []
-            out.append(body)
-            body = int(parent[body])
-        return out[::-1]
-
-    def chain_length(j: int, body: int, point: F64) -> float:
-        """Length of the chain anchor of ``j`` -> anchors of the joints below it -> ``point``."""
-        top = int(m.jnt_bodyid[j])
-        pts = [np.asarray(d.xanchor[j])]
-        for b in path(body, top):
-            pts += [np.asarray(d.xanchor[k]) for k in range(int(m.body_jntadr[b]),
-                                                            int(m.body_jntadr[b]) + int(m.body_jntnum[b]))]  # fmt: skip
-        pts.append(point)
-        return float(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(pts)))
-
-    def vertical(j: int) -> bool:
-        return bool(abs(abs(float(np.asarray(d.xaxis[j]) @ down)) - 1.0) < 1e-6)
-
-    geoms = [k for k in range(m.ngeom) if (m.geom_contype[k] or m.geom_conaffinity[k]) and m.geom_bodyid[k]]
-    drop = np.zeros(m.ngeom)  # per geom: how far its farthest point can sink
-    for jj, a in zip(rm.joint_ids, rm.actuator_ids, strict=True):
-        j, body = int(jj), int(m.jnt_bodyid[int(jj)])
-        if int(m.jnt_type[j]) != int(mujoco.mjtJoint.mjJNT_HINGE):
-            continue
-        above = [int(k) for b in path(body, 0) for k in range(int(m.body_jntadr[b]),
-                 int(m.body_jntadr[b]) + int(m.body_jntnum[b])) if int(k) in config_joints]  # fmt: skip
-        if all(vertical(k) for k in above):  # j is among them: a base yaw
-            continue
-        kp = float(m.actuator_gainprm[a, 0])
-        position = int(m.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_AFFINE) and kp > 0 and \
-            abs(float(m.actuator_biasprm[a, 1]) + kp) < 1e-9 * max(1.0, kp)  # fmt: skip
-        if not position:
-            continue
-        moved = {b for b in range(1, m.nbody) if b == body or path(b, body)}
-        torque = g * sum(float(m.body_mass[b]) * chain_length(j, b, np.asarray(d.xipos[b])) for b in moved)
-        turn = (torque + float(m.dof_frictionloss[m.jnt_dofadr[j]])) / kp
-        for k in geoms:
-            if int(m.geom_bodyid[k]) in moved:
-                reach = chain_length(j, int(m.geom_bodyid[k]), np.asarray(d.geom_xpos[k])) + float(
-                    m.geom_rbound[k]
-                )
-                drop[k] += turn * reach
-    return float(drop.max(initial=0.0))
-
-
 def load_model(robot: RobotConfig, *, scene: bool = False, support: bool = True) -> RobotModel:
     """Compile the robot's MJCF (or its scene) and check it against the config.
 
     Keypoints that name a body get a site of their own. The robot-only model (``scene=False``,
-    what retargeting and checking plan with) gets the **support plane** :data:`SUPPORT`: the
-    scene's floor raised by the robot's :func:`gravity_sag`, a collision geom like any other,
-    so that the IK, the servo tracker and the checker keep every moving link that far (plus
-    their clearance) above the floor. With ``scene=True`` and no
+    what retargeting and checking plan with) gets the **support plane** :data:`SUPPORT` at the
+    scene's floor, a collision geom like any other: the IK, the servo tracker and the checker
+    keep every moving link above it by their clearance plus how far the link sags there under
+    gravity (:func:`robodance.robot.collision.sagged`). With ``scene=True`` and no
     ``robot.scene`` a scene is derived (floor, light, a ``front`` camera from the robot's facing
     and size), and a scene without a ``front`` camera gets one.
 
@@ -437,9 +352,8 @@ def load_model(robot: RobotConfig, *, scene: bool = False, support: bool = True)
         floor = _floor_height(robot, spec) if support else None
         if floor is None:
             return rm
-        sag = gravity_sag(rm)
-        _add_support(spec, floor + sag)
-        return dataclasses.replace(_index(robot, _compile(spec, mjcf), path), floor=floor, sag=sag)
+        _add_support(spec, floor)
+        return dataclasses.replace(_index(robot, _compile(spec, mjcf), path), floor=floor)
     if robot.scene is not None:
         path = robot.scene
         spec = _load_spec(path)

@@ -157,10 +157,7 @@ def test_an_xl430_xl330_arm_danced_at_moderate_speed_is_feasible() -> None:
                  max_accel=60.0)  # fmt: skip
     cfg = parse_robot(doc, path=SO100)
     chor = _sweep(cfg)
-    # Every check but collision: swung 0.4 rad about home, the jaw dips to 5 mm above the table,
-    # inside the arm's sag under gravity, which the collision check reports (test_support.py).
-    dynamics = ("limits", "speed", "accel", "torque")
-    report = check_feasibility(chor, cfg, checks=dynamics)
+    report = check_feasibility(chor, cfg)
     assert report.ok, report.table()
     generic = dataclasses.replace(cfg, servo_physics="mjcf")
-    assert check_feasibility(chor, generic, checks=dynamics).counts()["torque"] > 0
+    assert check_feasibility(chor, generic).counts()["torque"] > 0

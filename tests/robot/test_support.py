@@ -1,10 +1,11 @@
-"""The support plane: what a robot stands on, raised by how far its links sag under gravity.
+"""The support plane: the floor the robot stands on, in the model retargeting and checking plan with.
 
-The robot-only model that retargeting and checking plan with carries a plane at the scene's floor
-plus :func:`~robodance.robot.model.gravity_sag`, a collision geom like any other: the IK, the servo
-tracker and the checker keep every link the config joints move above it, so that a desk arm that
-follows a dancer's raised arm down toward its table still keeps its gripper off the table when it
-sags in simulation (or on the servos)."""
+The robot-only model carries a plane at the scene's floor, a collision geom like any other, and a
+link's distance to it is measured at the pose as the position servos really hold it under gravity
+(:func:`~robodance.robot.collision.sagged`): the IK, the servo tracker and the checker keep every
+link the config joints move that far above it, so that a desk arm that follows a dancer's raised
+arm down toward its table keeps its gripper off the table although it sags in simulation (or on
+the servos)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,14 @@ import pytest
 from robodance.pose.sequence import PoseSequence
 from robodance.retarget import retarget_poses
 from robodance.robot.choreo import Choreography
-from robodance.robot.collision import RETARGET_CLEARANCE, SUPPORT, collision_pairs, moving_pairs
+from robodance.robot.collision import (
+    RETARGET_CLEARANCE,
+    SUPPORT,
+    collision_pairs,
+    moving_pairs,
+    pair_distances,
+    sagged,
+)
 from robodance.robot.config import load_robot
 from robodance.robot.feasibility import check_feasibility
 from robodance.robot.model import RobotModel, load_model
@@ -38,6 +46,12 @@ def _moved_geoms(rm: RobotModel) -> list[int]:
     ]
 
 
+def _support_pairs(rm: RobotModel) -> list[tuple[int, int]]:
+    m = rm.model
+    g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, SUPPORT)
+    return [p for p in moving_pairs(m, collision_pairs(m), rm.dof_adr) if g in p]
+
+
 @pytest.mark.parametrize("toml", ALL_ROBOTS, ids=robot_id)
 def test_the_plan_model_has_the_support_plane_and_the_scene_its_floor(toml: str) -> None:
     cfg = load_robot(toml)
@@ -45,30 +59,30 @@ def test_the_plan_model_has_the_support_plane_and_the_scene_its_floor(toml: str)
     m = rm.model
     g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, SUPPORT)
     assert g >= 0 and int(m.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_PLANE)
-    assert rm.floor == 0.0 and rm.sag > 0.0
-    assert float(m.geom_pos[g, 2]) == pytest.approx(rm.floor + rm.sag)
-    # It counts in the one definition of a collision, against every link a config joint moves.
-    pairs = moving_pairs(m, collision_pairs(m), rm.dof_adr)
-    with_plane = {b for a, b in pairs if a == g} | {a for a, b in pairs if b == g}
+    assert rm.floor == 0.0 and float(m.geom_pos[g, 2]) == 0.0
+    # It counts in the one definition of a collision, against links a config joint moves.
+    with_plane = {b if a == g else a for a, b in _support_pairs(rm)}
     assert with_plane and with_plane <= set(_moved_geoms(rm))
-    # The scene the simulation steps has the real floor and no raised plane; nor has the MJCF as it is.
+    # The scene the simulation steps has the real floor and no plane of ours; nor has the MJCF as it is.
     for other in (load_model(cfg, scene=True), load_model(cfg, support=False)):
         assert mujoco.mj_name2id(other.model, mujoco.mjtObj.mjOBJ_GEOM, SUPPORT) < 0
-        assert other.model.nq == m.nq and other.sag == 0.0
+        assert other.model.nq == m.nq
 
 
 @pytest.mark.parametrize("toml", ALL_ROBOTS, ids=robot_id)
-def test_gravity_sag_bounds_the_sag_in_simulation(toml: str) -> None:
+def test_the_sagged_pose_is_how_the_simulation_holds_it(toml: str) -> None:
     """Held for 1 s at random poses (clear of any contact) on the MJCF's position servos, no
-    collision geom a config joint moves sinks further below its commanded place than the sag."""
+    collision geom a config joint moves comes nearer the floor than at :func:`sagged`'s pose (to
+    5 mm: measured 0.1 mm on the arms and the built-ins, 3.2 mm on the G1, cause not found),
+    however far it sank."""
     from robodance.backends.sim import SimBackend
 
     cfg = load_robot(toml)
-    sag = load_model(cfg).sag
     rng = np.random.default_rng(7)
-    worst, held = 0.0, 0
+    held, sank = 0, 0.0
     with SimBackend(cfg) as be:
         m, d = be.model, be.data
+        floor = next(g for g in range(m.ngeom) if int(m.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_PLANE))
         geoms = _moved_geoms(be.robot_model)
         ref = mujoco.MjData(m)
         for _ in range(30):
@@ -81,25 +95,18 @@ def test_gravity_sag_bounds_the_sag_in_simulation(toml: str) -> None:
             ref.qpos[:] = d.qpos
             ref.qpos[be.robot_model.qpos_adr] = q
             mujoco.mj_kinematics(m, ref)
-            low = np.array([_lowest(m, d, k) for k in geoms])
-            want = np.array([_lowest(m, ref, k) for k in geoms])
-            worst = max(worst, float((want - low).max()))
+            commanded = np.array([mujoco.mj_geomDistance(m, ref, floor, g, 5.0, None) for g in geoms])
+            real = np.array([mujoco.mj_geomDistance(m, d, floor, g, 5.0, None) for g in geoms])
+            low = sagged(m, ref)
+            predicted = np.array([mujoco.mj_geomDistance(m, low, floor, g, 5.0, None) for g in geoms])
+            # Never nearer the floor than predicted (friction loss, taken at its worst, may leave
+            # the servo short of where gravity would take it: then it is further).
+            assert float((predicted - real).max()) <= 5e-3, (predicted - real).max()
+            sank = max(sank, float((commanded - real).max()))
             held += 1
     assert held >= 10
-    assert worst <= sag, (worst, sag)
-
-
-def _lowest(m: mujoco.MjModel, d: mujoco.MjData, g: int) -> float:
-    """Height of geom ``g``'s lowest point (its distance to a horizontal plane through the origin)."""
-    pos, rot, size = d.geom_xpos[g], d.geom_xmat[g].reshape(3, 3), m.geom_size[g]
-    kind = int(m.geom_type[g])
-    if kind == int(mujoco.mjtGeom.mjGEOM_SPHERE):
-        return float(pos[2] - size[0])
-    if kind == int(mujoco.mjtGeom.mjGEOM_CAPSULE):
-        return float(pos[2] - abs(rot[2, 2]) * size[1] - size[0])
-    if kind == int(mujoco.mjtGeom.mjGEOM_BOX):
-        return float(pos[2] - np.abs(rot[2]) @ size)
-    return float(pos[2] - m.geom_rbound[g])
+    if toml in ARMS:
+        assert sank > 5e-3  # the arms sink, so the comparison means something
 
 
 def _raised_arms(fps: float = 30.0, seconds: float = 8.0) -> PoseSequence:
@@ -109,38 +116,37 @@ def _raised_arms(fps: float = 30.0, seconds: float = 8.0) -> PoseSequence:
     return sideways_arms({"r": angle, "l": angle}, fps)
 
 
-def _lowest_over(rm: RobotModel, positions: np.ndarray) -> float:
-    """Lowest point over the frames of any geom that counts against the support plane (those a
-    config joint can lower: not a base turning on the spot), m above the floor."""
+def _clearance_over(rm: RobotModel, positions: np.ndarray) -> tuple[float, float]:
+    """Over the frames, the least distance (m) of a link to the support plane as the servos hold
+    it (what the planner keeps) and as the joint angles put it (the commanded pose)."""
     m = rm.model
     d = mujoco.MjData(m)
-    g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, SUPPORT)
-    pairs = moving_pairs(m, collision_pairs(m), rm.dof_adr)
-    geoms = [b if a == g else a for a, b in pairs if g in (a, b)]
-    low = np.inf
+    pairs = _support_pairs(rm)
+    held, commanded = np.inf, np.inf
     for q in positions:
         d.qpos[:] = rm.qpos(q)
         mujoco.mj_kinematics(m, d)
-        low = min(low, min(_lowest(m, d, g) for g in geoms))
-    return float(low - (rm.floor or 0.0))
+        held = min(held, float(pair_distances(m, d, pairs, 1.0).min()))
+        commanded = min(commanded, min(mujoco.mj_geomDistance(m, d, a, b, 1.0, None) for a, b in pairs))
+    return held, commanded
 
 
 @pytest.mark.parametrize("toml", ARMS, ids=robot_id)
 def test_an_arm_reaching_down_keeps_above_the_support_plane(toml: str) -> None:
     """Following a dancer's raised arm upside down, a desk arm reaches toward its table: it stops
-    at the support plane (the floor plus its sag, plus the retargeter's clearance) at every frame,
-    the checker finds no collision, and it does reach down (it is not just held high). Planned on the
-    MJCF without the support plane, the same dance goes into the table, and the checker says so."""
+    at the table as its servos hold it (sagged), plus the retargeter's clearance, at every frame;
+    the checker finds no collision, and it does reach down (it is not just held high). Planned on
+    the MJCF without the support plane, the same dance goes into the table, and the checker says so."""
     cfg = load_robot(toml)
     rm = load_model(cfg)
     poses = _raised_arms()
     chor = retarget_poses(poses, cfg, model=rm, verify=False)
-    low = _lowest_over(rm, chor.positions)
-    assert rm.sag + RETARGET_CLEARANCE <= low < rm.sag + 0.05, (low, rm.sag)
-    # Limits and collisions (the table among them); the torque of this fast sweep is another
-    # matter (the WX250s's doubled shoulder goes up to 5 % over, with or without the plane).
+    held, commanded = _clearance_over(rm, chor.positions)
+    assert RETARGET_CLEARANCE <= held < 0.04 and held <= commanded, (held, commanded)
+    # Limits and collisions (the table among them); the torque of this sweep is another matter
+    # (the WX250s's doubled shoulder goes up to 18 % over, with or without the plane).
     assert check_feasibility(chor, cfg, checks=("limits", "speed", "accel", "collision")).ok
     bare = retarget_poses(poses, cfg, model=load_model(cfg, support=False), verify=False)
-    assert _lowest_over(rm, bare.positions) < 0.0  # into the table
+    assert _clearance_over(rm, bare.positions)[1] < 0.0  # into the table
     report = check_feasibility(Choreography(cfg.name, cfg.joint_names, bare.positions, bare.fps), cfg)
     assert any(v.kind == "collision" and SUPPORT in v.where for v in report.violations)
