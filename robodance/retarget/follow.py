@@ -21,17 +21,30 @@ and roll past the wrist keypoint, a gripper) stay at home. ``docs/robots.md`` ha
 
 from __future__ import annotations
 
-from typing import Final, Literal
+import math
+from typing import TYPE_CHECKING, Final, Literal
 
 import numpy as np
 
 from robodance._types import F64
 from robodance.errors import ConfigError
 from robodance.pose.sequence import PoseSequence
-from robodance.pose.skeleton import index_of
+from robodance.pose.skeleton import MIRROR, index_of
 from robodance.retarget.lifting import body_plane
 
-__all__ = ["FOLLOW", "MOUNTS", "Side", "expressiveness", "follow_mirror", "robot_arm_side", "upright"]
+if TYPE_CHECKING:
+    from robodance.robot.model import RobotModel
+
+__all__ = [
+    "FOLLOW",
+    "MOUNTS",
+    "Side",
+    "best_reachable",
+    "expressiveness",
+    "follow_mirror",
+    "robot_arm_side",
+    "upright",
+]
 
 #: Values of the ``follow`` retarget option.
 FOLLOW: Final[tuple[str, ...]] = ("mapped", "right_arm", "left_arm", "auto")
@@ -116,3 +129,79 @@ def upright(mount: str, keypoints: set[str], *, where: str) -> bool:
     if robot_arm_side(keypoints) is None:
         raise ConfigError(f'{where}: arm_mount = "upright" is for a robot with one arm; use "hanging"')
     return True
+
+
+def best_reachable(dancer: PoseSequence, rm: RobotModel, *, mirror: bool, upright: bool,
+                   step: float = math.radians(4.0), confidence: float = 0.3, clear: bool = True) -> dict[str, F64]:  # fmt: skip
+    """What a single arm could reach at best: per frame, the upper-arm and forearm errors (deg,
+    as :func:`~robodance.retarget.metrics.bone_angle_errors` measures them) of the arm's pose
+    that matches the dancer best, searched over a grid of every joint that moves its keypoints.
+
+    The grid (``step`` rad) spans the config limits of those joints; with ``clear`` a pose counts
+    only where every collision pair, the support plane's among them, is apart (as the servos hold
+    it: slow, some ms a pose); without, every pose counts (a looser bound). The pose chosen per frame
+    minimizes the sum of the two bones' angles. This is a bound on any retargeter (up to the
+    grid's resolution): an arm whose joints cannot turn its links along the dancer's bones (a
+    one-way elbow, a base yaw of less than a half turn) misses them by at least this much.
+
+    Args:
+        dancer: The dancer's keypoints.
+        rm: A single arm's model (its keypoints of one side, :func:`robot_arm_side`).
+        mirror: Compare with the mirrored dancer (as retargeted: ``source["mirrored"]``).
+        upright: Compare in the view turned upside down (``source["upright"]``).
+        step: Grid step, rad.
+        confidence: Dancer keypoints below this confidence are not compared.
+        clear: Count only poses clear of collisions.
+
+    Returns:
+        ``{"<side>_upper_arm": (n,), "<side>_forearm": (n,)}`` over the frames where the dancer's
+        bone is seen.
+    """
+    import itertools
+
+    import mujoco
+
+    from robodance.robot.collision import PairSet, collision_pairs, moving_pairs, pair_distances
+
+    side = robot_arm_side(set(rm.sites))
+    if side is None:
+        raise ConfigError(f"{rm.config.path or rm.config.name}: best_reachable is for a robot with one arm")
+    cfg, m = rm.config, rm.model
+    d = mujoco.MjData(m)
+    names = [f"{side}_shoulder", f"{side}_elbow", f"{side}_wrist"]
+    sites = [rm.sites[n] for n in names if n in rm.sites]
+    d.qpos[:] = rm.qpos(cfg.home)
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    jac = np.zeros((3, m.nv))
+    moves = np.zeros(cfg.num_joints, dtype=bool)
+    for s in sites:
+        mujoco.mj_jacSite(m, d, jac, None, s)
+        moves |= np.abs(jac[:, rm.dof_adr]).max(axis=0) > 1e-9
+    axes = [np.arange(cfg.lower[j], cfg.upper[j] + 1e-9, step) if moves[j] else np.array([cfg.home[j]])
+            for j in range(cfg.num_joints)]  # fmt: skip
+    pairs = moving_pairs(m, collision_pairs(m), rm.dof_adr)
+    near = PairSet(m, pairs)
+    dirs: list[F64] = []
+    for q in itertools.product(*axes):
+        d.qpos[:] = rm.qpos(np.array(q))
+        mujoco.mj_kinematics(m, d)
+        close = near.near(d, 0.0) if clear else []
+        if close and float(pair_distances(m, d, close, 0.0).min()) < 0.0:
+            continue
+        p = d.site_xpos[sites][:, 1:].copy()  # the front view's (y, z)
+        if upright:
+            p[:, 1] = -p[:, 1]
+        dirs.append(np.arctan2(*(p[1:] - p[:-1])[:, ::-1].T))
+    reach = np.array(dirs)  # (P, bones) image angles of the robot's bones
+    yz = body_plane(dancer, mirror=mirror)
+    conf = dancer.confidence[:, MIRROR] if mirror else dancer.confidence
+    ids = [index_of(n) for n in names[: len(sites)]]
+    seen = np.all(conf[:, ids] >= confidence, axis=1)
+    want = np.arctan2(*(yz[:, ids[1:]] - yz[:, ids[:-1]])[..., ::-1].transpose(2, 0, 1))  # (T, bones)
+    out = np.zeros((dancer.num_frames, len(ids) - 1))
+    for t in np.flatnonzero(seen):
+        err = np.abs(np.angle(np.exp(1j * (reach - want[t]))))
+        out[t] = err[int(np.argmin(err.sum(axis=1)))]
+    bones = [f"{side}_upper_arm", f"{side}_forearm"][: len(ids) - 1]
+    return {b: np.degrees(out[seen, k]) for k, b in enumerate(bones)}

@@ -71,9 +71,11 @@ RETARGET_CLEARANCE: Final[float] = 0.005
 #: a link's distance to it at the pose as the servos hold it under gravity (:func:`sagged`).
 SUPPORT: Final[str] = "robodance/support"
 #: Distance (m) the retargeter's IK keeps from the support plane (as the servos hold the links):
-#: twice :data:`IK_CLEARANCE`, so that the servo tracker, which keeps :data:`IK_CLEARANCE` and
-#: lags the IK where a slow joint (a wrist) cannot follow it, has room before it must brake.
-SUPPORT_CLEARANCE: Final[float] = 2 * IK_CLEARANCE
+#: three times :data:`IK_CLEARANCE`, so that the servo tracker, which keeps :data:`IK_CLEARANCE`
+#: and lags the IK where a slow joint (a wrist) cannot follow it, has room before it must brake.
+#: With twice, the WX250s's doubled shoulder went over its torque limit on 24 s of corpus (9.6
+#: N·m against 8.2) braking against the plane.
+SUPPORT_CLEARANCE: Final[float] = 3 * IK_CLEARANCE
 
 
 def support_geoms(m: mujoco.MjModel) -> set[int]:

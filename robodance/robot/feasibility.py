@@ -32,6 +32,7 @@ fix (a collision, gravity alone above the torque limit) is left and said.
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 from collections.abc import Iterable, Sequence
@@ -273,6 +274,9 @@ class _Dynamics:
     data: mujoco.MjData
     #: (J,) gear friction loss of each config joint, N·m (against the motion).
     friction: F64 = field(default_factory=lambda: np.zeros(0))
+    #: The model as the MJCF has it, for the collision queries: a link's distance to the support
+    #: plane is taken as the MJCF's servos hold it (what the simulation and the retargeter see).
+    plain: mujoco.MjModel | None = None
     _pairs: tuple[list[tuple[int, int]], list[str]] | None = None
 
     @classmethod
@@ -285,8 +289,15 @@ class _Dynamics:
         # The robot-only MJCF: no floor, so only self-contacts (and the stand) count. Its config
         # joints carry the servos' datasheet physics, not the MJCF's generic values.
         rm = load_model(robot, scene=False)
+        plain = copy.copy(rm.model)
         phys = apply_servo_physics(rm.model, rm)
-        return cls(rm, rm.model, mujoco.MjData(rm.model), phys.friction)
+        return cls(rm, rm.model, mujoco.MjData(rm.model), phys.friction, plain)
+
+    def _collide(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        import mujoco
+
+        m = self.plain if self.plain is not None else self.model
+        return m, mujoco.MjData(m)
 
     def samples(self, t: F64, q: F64, rate: float) -> tuple[F64, F64, F64, F64]:
         """Samples of the trajectory as played: times (K,), q, v, a (K, J). Each segment between
@@ -360,7 +371,7 @@ class _Dynamics:
 
         from robodance.robot.collision import PairSet, pair_distances
 
-        m, d, rm = self.model, self.data, self.rm
+        (m, d), rm = self._collide(), self.rm
         pairs, _ = self.collision_pairs()
         out = np.full(len(qs), np.inf)
         if not pairs:
@@ -381,7 +392,7 @@ class _Dynamics:
 
         from robodance.robot.collision import PairSet, pair_distances
 
-        m, d, rm = self.model, self.data, self.rm
+        (m, d), rm = self._collide(), self.rm
         pairs, names = self.collision_pairs()
         index = {p: i for i, p in enumerate(pairs)}
         pair_set = PairSet(m, pairs)

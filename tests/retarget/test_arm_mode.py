@@ -13,7 +13,7 @@ from robodance.errors import ConfigError, UsageError
 from robodance.pose.corpus import synthesize
 from robodance.pose.sequence import PoseSequence
 from robodance.retarget import forward_keypoints, load_model, retarget_poses
-from robodance.retarget.follow import expressiveness, robot_arm_side
+from robodance.retarget.follow import best_reachable, expressiveness, robot_arm_side
 from robodance.retarget.metrics import bone_angle_errors
 from robodance.robot.config import load_robot
 from tests.retarget.trajectories import sideways_arms
@@ -93,7 +93,9 @@ def _arm_error(name: str, motion: str = "calibrated", **options: object) -> floa
 
 NOT_MET = pytest.mark.xfail(
     strict=True,
-    reason="issue 11 item 5 goal (median <= 5 deg) not met on the SO-ARM100 yet: about 34 deg upright, 24 deg hanging",
+    reason="issue 11 item 5 goal (median <= 5 deg) not met on the SO-ARM100: 18.6 deg upright, 19.1 hanging, "
+    "although the arm can reach it (best reachable pose, 6 deg grid, clear of collisions and the table: 1.8 deg "
+    "upright); the retargeter's IK stays on a branch its one-way elbow and +-110 deg base cannot follow",
 )
 
 
@@ -116,3 +118,23 @@ def test_upright_is_what_makes_a_desk_arm_follow() -> None:
     5 deg (4.4 deg measured)."""
     hanging = _arm_error(WX250S, "hand_tuned", arm_mount="hanging")
     assert _arm_error(WX250S, "hand_tuned") <= 5.0 < hanging
+
+
+@pytest.mark.parametrize("name", ARMS, ids=robot_id)
+def test_the_best_reachable_pose_bounds_the_retargeter(name: str) -> None:
+    """``best_reachable`` searches every pose of the joints that move the arm's keypoints (a grid
+    of their limits) for the one nearest the dancer in the metric's view: no retargeter does better
+    (to the grid's resolution), and on corpus both arms could meet the goal (median <= 5 deg: the
+    SO-ARM100's shortfall is the retargeter's, not the arm's). Here on 6 s without the collision
+    filter (fast); with it, 6 deg grid, on 24 s: WX250s 0.6 deg, SO-ARM100 1.8 deg (docs/robots.md)."""
+    cfg = load_robot(name)
+    rm = load_model(cfg)
+    (poses,) = synthesize(0.1, 0)
+    chor = retarget_poses(poses, cfg, model=rm, verify=False)
+    back = forward_keypoints(cfg, chor.positions, poses.fps, model=rm)
+    got = bone_angle_errors(poses, back, mirror=chor.source["mirrored"], upright=chor.source["upright"])
+    best = best_reachable(poses, rm, mirror=chor.source["mirrored"], upright=chor.source["upright"],
+                          step=np.radians(8.0), clear=False)  # fmt: skip
+    pooled = float(np.median(np.concatenate(list(best.values()))))
+    assert pooled <= float(np.median(np.concatenate([got[b] for b in best]))) + 1.0
+    assert pooled <= 5.0
