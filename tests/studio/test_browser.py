@@ -47,9 +47,22 @@ def page(studio: tuple[StudioServer, Path]) -> Iterator[Any]:
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=["--enable-unsafe-swiftshader"])
         pg = browser.new_page(viewport={"width": 1280, "height": 720})
         errors: list[str] = []
+        console: list[str] = []
         pg.on("pageerror", lambda e: errors.append(str(e)))
+        pg.on(
+            "console",
+            lambda m: console.append(f"{m.type}: {m.text}") if m.type in ("error", "warning") else None,
+        )
         pg.goto(studio[0].url)
-        pg.wait_for_function("window.__studio && window.__studio.ready", timeout=60_000)
+        try:  # ready after the first render (compose, retarget, check on the server)
+            pg.wait_for_function("window.__studio && window.__studio.ready", timeout=RENDER_WAIT)
+        except Exception as e:
+            status = pg.evaluate(
+                "document.getElementById('status') && document.getElementById('status').textContent"
+            )
+            raise AssertionError(
+                f"the page never got ready: status {status!r}, errors {errors}, console {console[-8:]}"
+            ) from e
         yield pg
         assert not errors, errors
         browser.close()
