@@ -144,6 +144,10 @@ def test_sync_write_drives_the_pins_and_sync_read_follows(sim: Rdsim) -> None:
     end = time.monotonic() + 30
     while any(s.r1(i, 122) for i in IDS) and time.monotonic() < end:
         pass
+    # Moving (122) ends while the last ticks still creep in under the Moving Threshold: the pulses
+    # are steady (and their jitter is the timer's alone) once Present Position is the goal.
+    while any(s.r4(i, 132) != goals[i] for i in IDS) and time.monotonic() < end:
+        pass
     sim.reset_stats()
     time.sleep(0.2)
     widths = sim.pulses()
