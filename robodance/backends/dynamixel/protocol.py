@@ -19,7 +19,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Final, TypeVar
+from typing import Final, Generic, TypeVar
 
 __all__ = [
     "ALERT",
@@ -27,6 +27,7 @@ __all__ = [
     "HEADER",
     "MAX_ID",
     "CommError",
+    "FrameParser",
     "HardwareError",
     "Inst",
     "Packet",
@@ -101,6 +102,7 @@ _COMM_TEXT: Final = {
 
 
 _Bit = TypeVar("_Bit", bound=int)
+_P = TypeVar("_P")
 
 
 def describe_flags(value: int, names: Mapping[_Bit, str]) -> str:
@@ -248,18 +250,18 @@ class Packet:
     raw: bytes
 
 
-class PacketParser:
-    """Incremental parser: :meth:`feed` bytes as they arrive, get whole packets back.
+class FrameParser(Generic[_P]):
+    """Incremental framing of a byte stream (both protocols): :meth:`feed` bytes as they arrive,
+    get whole packets back.
 
-    It looks for ``FF FF FD 00``, reads LEN, waits for the rest, checks the CRC and unstuffs.
-    Garbage before a header is skipped. ``max_length`` bounds LEN so a corrupt length cannot
-    make it wait forever for megabytes.
+    Bytes before a header are noise and skipped; a possible partial header at the end of what has
+    arrived is kept. What a frame that starts with the header is, a subclass says in
+    :meth:`_frame`.
     """
 
-    def __init__(self, *, max_length: int = 1024, unstuff_status: bool = True) -> None:
+    def __init__(self, header: bytes) -> None:
+        self._header = header
         self._buf = bytearray()
-        self.max_length = max_length
-        self.unstuff_status = unstuff_status
         #: Bytes discarded while hunting for a header (noise on the line).
         self.skipped = 0
 
@@ -271,41 +273,62 @@ class PacketParser:
         """Bytes held waiting for the rest of a packet."""
         return len(self._buf)
 
-    def feed(self, data: bytes) -> list[Packet]:
+    def feed(self, data: bytes) -> list[_P]:
         self._buf += data
-        out: list[Packet] = []
         buf = self._buf
+        out: list[_P] = []
         while True:
-            i = buf.find(HEADER)
+            i = buf.find(self._header)
             if i < 0:
-                # Keep a possible partial header at the end.
-                keep = 0
-                for k in (3, 2, 1):
-                    if len(buf) >= k and bytes(buf[-k:]) == HEADER[:k]:
-                        keep = k
-                        break
+                keep = next(
+                    (k for k in range(len(self._header) - 1, 0, -1) if buf.endswith(self._header[:k])), 0
+                )
                 self.skipped += len(buf) - keep
                 del buf[: len(buf) - keep]
-                break
+                return out
             if i:
                 self.skipped += i
                 del buf[:i]
-            if len(buf) < 7:
-                break
-            n = buf[5] | (buf[6] << 8)
-            if n < 3 or n > self.max_length:
-                self.skipped += 1
-                del buf[:1]
-                continue
-            total = 7 + n
-            if len(buf) < total:
-                break
-            raw = bytes(buf[:total])
-            del buf[:total]
-            crc_ok = crc16(raw[:-2]) == (raw[-2] | (raw[-1] << 8))
-            inst = raw[7]
-            body = raw[_PRE:-2]
-            if inst != Inst.STATUS or self.unstuff_status:
-                body = unstuff(body)
-            out.append(Packet(raw[4], inst, body, crc_ok, raw))
-        return out
+            step = self._frame(buf)
+            if step is None:
+                return out
+            n, packet = step
+            del buf[:n]
+            if packet is None:
+                self.skipped += n
+            else:
+                out.append(packet)
+
+    def _frame(self, buf: bytearray) -> tuple[int, _P | None] | None:
+        """At a header at ``buf[0]``: None to wait for more bytes, else ``(n, packet)``: the first
+        ``n`` bytes are that packet, or noise to skip when it is None."""
+        raise NotImplementedError
+
+
+class PacketParser(FrameParser[Packet]):
+    """Protocol 2.0 framing: it looks for ``FF FF FD 00``, reads LEN, waits for the rest, checks
+    the CRC and unstuffs. ``max_length`` bounds LEN so a corrupt length cannot make it wait forever
+    for megabytes.
+    """
+
+    def __init__(self, *, max_length: int = 1024, unstuff_status: bool = True) -> None:
+        super().__init__(HEADER)
+        self.max_length = max_length
+        self.unstuff_status = unstuff_status
+
+    def _frame(self, buf: bytearray) -> tuple[int, Packet | None] | None:
+        if len(buf) < 7:
+            return None
+        n = buf[5] | (buf[6] << 8)
+        if n < 3 or n > self.max_length:
+            return 1, None
+        total = 7 + n
+        if len(buf) < total:
+            return None
+        raw = bytes(buf[:total])
+        crc_ok = crc16(raw[:-2]) == (raw[-2] | (raw[-1] << 8))
+        inst = raw[7]
+        body = raw[_PRE:-2]
+        if inst != Inst.STATUS or self.unstuff_status:
+            body = unstuff(body)
+        return total, Packet(raw[4], inst, body, crc_ok, raw)

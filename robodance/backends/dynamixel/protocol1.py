@@ -22,7 +22,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Final
 
-from robodance.backends.dynamixel.protocol import describe_flags
+from robodance.backends.dynamixel.protocol import FrameParser, describe_flags
 
 __all__ = [
     "BROADCAST_ID",
@@ -170,60 +170,29 @@ class Packet1:
     raw: bytes
 
 
-class Packet1Parser:
-    """Incremental parser: :meth:`feed` bytes as they arrive, get whole packets back.
-
-    It looks for ``FF FF`` followed by an ID other than 0xFF (a third FF is taken as noise before
-    the header), reads LEN (at least 2), waits for the rest and checks the checksum.
+class Packet1Parser(FrameParser[Packet1]):
+    """Protocol 1.0 framing: it looks for ``FF FF`` followed by an ID other than 0xFF (a third FF
+    is taken as noise before the header), reads LEN (at least 2), waits for the rest and checks the
+    checksum.
     """
 
     def __init__(self) -> None:
-        self._buf = bytearray()
-        #: Bytes discarded while hunting for a header.
-        self.skipped = 0
+        super().__init__(HEADER)
 
-    @property
-    def pending(self) -> int:
-        return len(self._buf)
-
-    def clear(self) -> None:
-        self._buf.clear()
-
-    def feed(self, data: bytes) -> list[Packet1]:
-        self._buf += data
-        buf = self._buf
-        out: list[Packet1] = []
-        while True:
-            i = buf.find(HEADER)
-            if i < 0:
-                keep = 1 if buf[-1:] == b"\xff" else 0
-                self.skipped += len(buf) - keep
-                del buf[: len(buf) - keep]
-                break
-            if i:
-                self.skipped += i
-                del buf[:i]
-            if len(buf) < 4:
-                break
-            if buf[2] == 0xFF:  # FF FF FF: the first FF is noise
-                self.skipped += 1
-                del buf[:1]
-                continue
-            n = buf[3]
-            if n < 2:
-                self.skipped += 1
-                del buf[:1]
-                continue
-            total = 4 + n
-            if len(buf) < total:
-                break
-            raw = bytes(buf[:total])
-            ok = checksum(raw[2:-1]) == raw[-1]
-            if not ok and raw[2:-1].find(HEADER) >= 0:
-                # A damaged packet with a header inside: resynchronise on that one.
-                self.skipped += 2
-                del buf[:2]
-                continue
-            del buf[:total]
-            out.append(Packet1(raw[2], raw[4], raw[5:-1], ok, raw))
-        return out
+    def _frame(self, buf: bytearray) -> tuple[int, Packet1 | None] | None:
+        if len(buf) < 4:
+            return None
+        if buf[2] == 0xFF:  # FF FF FF: the first FF is noise
+            return 1, None
+        n = buf[3]
+        if n < 2:
+            return 1, None
+        total = 4 + n
+        if len(buf) < total:
+            return None
+        raw = bytes(buf[:total])
+        ok = checksum(raw[2:-1]) == raw[-1]
+        if not ok and raw[2:-1].find(HEADER) >= 0:
+            # A damaged packet with a header inside: resynchronise on that one.
+            return 2, None
+        return total, Packet1(raw[2], raw[4], raw[5:-1], ok, raw)
