@@ -8,6 +8,7 @@
 #   make release          refresh release/rdpwm12.hex and release/rdpwm12-arduino.zip (the sketch folder)
 #   make size             flash and RAM use
 #   make budget           fails if flash or static RAM is over its budget
+#   make stack            the worst-case stack depth, from the disassembly (tools/avr_stack.py)
 #   make clean
 # Tools: avr-gcc/avr-libc, gcc, clang (libFuzzer), libsimavr-dev + libelf, avrdude, python3 with
 # pytest and dynamixel_sdk for the end-to-end tests (PYTEST; PYTEST_E2E=0 skips them).
@@ -44,7 +45,13 @@ TEST_HDR := $(wildcard tests/*.h)
 # examples use them) with the field-by-field check of a loaded EEPROM image. Budgets, checked by
 # `make budget` (part of `make test`): flash <= FLASH_BUDGET (31 KB of the 32 KB, the rest is
 # Optiboot's 0.5 KB and slack), static RAM (.data + .bss) <= RAM_BUDGET of the 2,048 B; the stack
-# peak is measured in simavr by tests/firmware/test_budgets.py (>= 128 B must stay free).
+# peak is measured in simavr by tests/firmware/test_budgets.py, and bounded by `make stack`: the
+# deepest call path from main plus the interrupts that can land on it (>= 128 B must stay free).
+# The recursions the bound allows, each as deep as the source makes it: an Indirect Address names a
+# direct field only (dxl_table.c refuses Indirect Data), so one indirect read or write recurses once.
+STACK_UNROLL := --unroll field_get_i=2 --unroll dxl_reader_next=2 --unroll check=2 \
+	--unroll dxl_table_write_hint=2 --unroll indirect_runs=1
+STACK_ARGS ?=
 AVR_OPTS ?=
 FLASH_BUDGET ?= 31744
 RAM_BUDGET ?= 1750
@@ -65,7 +72,7 @@ TESTS   := $(BUILD)/test_core
 TESTS_N := $(BUILD)/test_core_nibble
 FUZZER  := $(BUILD)/fuzz_dxl
 
-.PHONY: all test unit budget release arduino release-check fuzz fuzz-smoke fuzz-regressions e2e flash size clean
+.PHONY: all test unit budget stack release arduino release-check fuzz fuzz-smoke fuzz-regressions e2e flash size clean
 
 all: $(ELF) $(HEX) $(CYCLES) $(RDSIM) $(TESTS)
 
@@ -105,6 +112,9 @@ budget: $(ELF)
 	@set -- $$($(AVR_SIZE) $(ELF) | awk 'NR == 2 {print $$1 + $$2, $$2 + $$3}'); \
 	echo "flash $$1 B (budget $(FLASH_BUDGET)), static RAM $$2 B (budget $(RAM_BUDGET))"; \
 	test $$1 -le $(FLASH_BUDGET) && test $$2 -le $(RAM_BUDGET) || { echo "over budget"; exit 1; }
+
+stack: $(ELF)
+	@$(PYTHON) tools/avr_stack.py $(ELF) $(STACK_UNROLL) $(STACK_ARGS)
 
 # Every saved finding replays cleanly, then a short run from the seeds (a scratch corpus: the
 # committed seeds stay as they are).
