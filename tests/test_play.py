@@ -92,11 +92,14 @@ def test_sigint_requests_a_clean_stop() -> None:
         if t == pytest.approx(0.5):
             os.kill(os.getpid(), signal.SIGINT)
 
+    # What the handler was before (Python's default, or SIG_IGN in a process started in the
+    # background by a non-interactive shell, as `cmd &` does): play must put it back.
+    before = signal.getsignal(signal.SIGINT)
     rep = play(_dance(3.0), ROBOT, be, telemetry=tel, on_tick=on_tick)
     assert not rep.completed and rep.stop_reason == "interrupted"
     assert be.stopped == ROBOT.stop_policy
     assert tel.events == [(pytest.approx(0.51), "interrupted")]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def test_refuses_far_out_of_limit_start_before_arming() -> None:

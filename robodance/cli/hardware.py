@@ -435,15 +435,27 @@ def run_vbus(args: argparse.Namespace) -> int:
 
 
 def _serve(server: Any, seconds: float | None) -> None:
-    """Serve until ``seconds`` have passed (None: until Ctrl-C); a server that stopped on an error raises."""
+    """Serve until ``seconds`` have passed (None: until Ctrl-C or SIGTERM); a server that stopped on an
+    error raises. Both signals end it cleanly (the summary is printed, the link removed), also in a
+    process that started with SIGINT ignored, as ``cmd &`` does in a script, like ``play``."""
+    import signal
+    import threading
+
+    stop = threading.Event()
     t_end = None if seconds is None else time.monotonic() + seconds
+    on_main = threading.current_thread() is threading.main_thread()
+    old = (
+        {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+        if on_main
+        else {}
+    )
     try:
-        while t_end is None or time.monotonic() < t_end:
-            time.sleep(0.1)
+        while (t_end is None or time.monotonic() < t_end) and not stop.wait(0.1):
             if server.error is not None:
                 raise RuntimeError("the virtual bus stopped") from server.error
-    except KeyboardInterrupt:
-        pass
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 def _run_vbus1(args: argparse.Namespace, robot: Any, plan: Any) -> int:

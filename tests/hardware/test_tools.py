@@ -297,7 +297,8 @@ def _vbus_process(*args: str) -> tuple[subprocess.Popen[str], str]:
     return p, line.split(": ", 1)[1].strip()
 
 
-def test_vbus_command_serves_a_linked_pty(cli: Cli, tmp_path: Path) -> None:
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_vbus_command_serves_a_linked_pty(cli: Cli, tmp_path: Path, sig: int) -> None:
     link = tmp_path / "ttyDXL"
     p, port = _vbus_process("--robot", "robodancer", "--link", str(link), "--no-timing")
     try:
@@ -305,7 +306,7 @@ def test_vbus_command_serves_a_linked_pty(cli: Cli, tmp_path: Path) -> None:
         code, out, err = cli("scan", "--port", link, "--baud", "1000000", "--ids", "1-3")
         assert code == 0 and "found 3 servo(s)" in out, err
     finally:
-        p.send_signal(signal.SIGINT)  # Ctrl-C ends the bus cleanly
+        p.send_signal(sig)  # Ctrl-C (or a service manager's SIGTERM) ends the bus cleanly
         out, err = p.communicate(timeout=60)
     assert p.returncode == 0, err
     assert "vbus: served" in out and not link.exists()
