@@ -26,6 +26,7 @@ floor as it will really stand, in simulation or on the servos.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Final
 
 import numpy as np
@@ -109,20 +110,85 @@ def _servo_stiffness(m: mujoco.MjModel) -> tuple[F64, F64]:
 #: Fixed-point rounds of :func:`sagged` (the sag lengthens the lever it sags by: one round left
 #: the WX250s up to 10 % short of the sag measured in simulation).
 _SAG_ROUNDS: Final[int] = 3
-#: A scratch ``MjData`` per model for :func:`sagged` (model, data), the last few used.
-_SCRATCH: list[tuple[mujoco.MjModel, mujoco.MjData]] = []
 
 
-def _scratch(m: mujoco.MjModel) -> mujoco.MjData:
+@dataclass
+class _Sag:
+    """What :func:`sagged` needs of a model, found once per model: a scratch ``MjData`` and the
+    dofs its position servos hold (their qpos addresses, subtree bodies and masses, stiffness and
+    friction loss)."""
+
+    data: mujoco.MjData
+    servo: npt.NDArray[np.int64]
+    adr: npt.NDArray[np.int64]
+    body: list[int]
+    mass: list[float]
+    kp: F64
+    friction: F64
+    jac: F64
+    #: (ngeom,) the most any point of each geom can move by the sag, m (:func:`_sag_reach`).
+    reach: F64
+
+
+#: :class:`_Sag` per model (model, sag), the last few used.
+_SCRATCH: list[tuple[mujoco.MjModel, _Sag]] = []
+
+
+def _sag_of(m: mujoco.MjModel) -> _Sag:
     import mujoco
 
-    for model, data in _SCRATCH:
+    for model, sag in _SCRATCH:
         if model is m:
-            return data
-    data = mujoco.MjData(m)
-    _SCRATCH.insert(0, (m, data))
+            return sag
+    kp, friction = _servo_stiffness(m)
+    servo = np.flatnonzero(kp > 0)
+    sag = _Sag(
+        data=mujoco.MjData(m),
+        servo=servo,
+        adr=np.asarray(m.jnt_qposadr[m.dof_jntid[servo]], dtype=np.int64),
+        body=[int(m.dof_bodyid[dof]) for dof in servo],
+        mass=[float(m.body_subtreemass[int(m.dof_bodyid[dof])]) for dof in servo],
+        kp=kp[servo],
+        friction=friction[servo],
+        jac=np.zeros((3, m.nv)),
+        reach=_sag_reach(m, kp, friction),
+    )
+    _SCRATCH.insert(0, (m, sag))
     del _SCRATCH[4:]
-    return data
+    return sag
+
+
+def _sag_reach(m: mujoco.MjModel, kp: F64, friction: F64) -> F64:
+    """(ngeom,) a bound on how far :func:`sagged` can move any point of each geom, m, whatever the
+    pose: a servo's dof turns at most ``(M g R + f) / kp`` (``M`` the mass it carries, ``R`` a bound
+    on the distance from its joint to anything it carries), which moves a point at most that angle
+    times its distance from the joint; the bound sums the servos between the geom and the root."""
+    import mujoco
+
+    g = float(np.linalg.norm(m.opt.gravity))
+    nb = m.nbody
+    # Each body's reach from its own frame: its geoms, then its children's, moved by their offsets.
+    reach = np.zeros(nb)
+    for gid in range(m.ngeom):
+        b = int(m.geom_bodyid[gid])
+        reach[b] = max(reach[b], float(np.linalg.norm(m.geom_pos[gid])) + float(m.geom_rbound[gid]))
+    for b in range(nb - 1, 0, -1):  # children have higher ids than their parents
+        parent = int(m.body_parentid[b])
+        reach[parent] = max(reach[parent], float(np.linalg.norm(m.body_pos[b])) + reach[b])
+    move = np.zeros(nb)  # bound on the sag's displacement of the points of each body
+    for b in range(1, nb):
+        move[b] = move[int(m.body_parentid[b])]
+        for j in range(int(m.body_jntadr[b]), int(m.body_jntadr[b]) + int(m.body_jntnum[b])):
+            dof = int(m.jnt_dofadr[j])
+            if (
+                int(m.jnt_type[j]) != int(mujoco.mjtJoint.mjJNT_HINGE) or kp[dof] <= 0
+            ):  # position servos' hinges
+                continue
+            r = float(np.linalg.norm(m.jnt_pos[j])) + reach[b]
+            turn = (float(m.body_subtreemass[b]) * g * r + float(friction[dof])) / float(kp[dof])
+            move[b] += turn * r
+    out: F64 = move[np.asarray(m.geom_bodyid, dtype=np.int64)]
+    return out
 
 
 def sagged(m: mujoco.MjModel, d: mujoco.MjData) -> mujoco.MjData:
@@ -142,30 +208,26 @@ def sagged(m: mujoco.MjModel, d: mujoco.MjData) -> mujoco.MjData:
     """
     import mujoco
 
-    s = _scratch(m)
+    sag = _sag_of(m)  # the model's servos, found once (the retargeter asks for this every pose)
+    s, jac = sag.data, sag.jac
     s.qpos[:] = d.qpos
-    kp, friction = _servo_stiffness(m)
-    servo = np.flatnonzero(kp > 0)
-    if not servo.size or not np.any(m.opt.gravity):
+    if not sag.servo.size or not np.any(m.opt.gravity):
         mujoco.mj_kinematics(m, s)
         return s
-    adr = np.asarray(m.jnt_qposadr[m.dof_jntid[servo]], dtype=np.int64)
-    jac = np.zeros((3, m.nv))
-    weight = np.asarray(m.opt.gravity, dtype=np.float64)
-    turn = np.zeros(servo.size)
+    gx, gy, gz = (float(v) for v in m.opt.gravity)
+    turn = np.zeros(sag.servo.size)
     for _ in range(_SAG_ROUNDS):
         s.qpos[:] = d.qpos
-        s.qpos[adr] += turn
+        s.qpos[sag.adr] += turn
         mujoco.mj_kinematics(m, s)
         mujoco.mj_comPos(m, s)
-        force = np.empty(servo.size)  # gravity's generalized force on each servo's dof
-        for k, dof in enumerate(servo):
-            sub = int(m.dof_bodyid[dof])
-            mujoco.mj_jacSubtreeCom(m, s, jac, sub)
-            force[k] = float(m.body_subtreemass[sub]) * float(weight @ jac[:, dof])
-        turn = (force + np.sign(force) * friction[servo]) / kp[servo]
+        force = np.empty(sag.servo.size)  # gravity's generalized force on each servo's dof
+        for k, (dof, body, mass) in enumerate(zip(sag.servo.tolist(), sag.body, sag.mass, strict=True)):
+            mujoco.mj_jacSubtreeCom(m, s, jac, body)
+            force[k] = mass * (gx * jac[0, dof] + gy * jac[1, dof] + gz * jac[2, dof])
+        turn = (force + np.sign(force) * sag.friction) / sag.kp
     s.qpos[:] = d.qpos
-    s.qpos[adr] += turn
+    s.qpos[sag.adr] += turn
     mujoco.mj_kinematics(m, s)
     return s
 
@@ -257,6 +319,11 @@ def pair_distances(
             # mj_geomDistance leaves the buffer as it was for a pair at distmax.
             fromto[k] = buf if out[k] < distmax else np.nan
         if g1 in support or g2 in support:
+            if out[k] >= distmax:
+                # Beyond distmax by more than the sag can bring it: its sagged distance is too.
+                far = distmax + float(max(_sag_of(m).reach[g1], _sag_of(m).reach[g2]))
+                if mujoco.mj_geomDistance(m, d, g1, g2, far, buf) >= far:
+                    continue
             low = sagged(m, d) if low is None else low
             sag = mujoco.mj_geomDistance(m, low, g1, g2, distmax, buf)
             if sag < out[k]:  # nearer as the servos hold it: that distance, and its nearest points

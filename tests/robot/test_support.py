@@ -109,6 +109,39 @@ def test_the_sagged_pose_is_how_the_simulation_holds_it(toml: str) -> None:
         assert sank > 5e-3  # the arms sink, so the comparison means something
 
 
+@pytest.mark.parametrize("toml", ALL_ROBOTS, ids=robot_id)
+def test_the_sag_moves_no_geom_further_than_its_bound(toml: str) -> None:
+    """:func:`pair_distances` skips the sagged pose for a support pair beyond distmax by more than
+    the sag can move its geoms: the bound must hold at any pose, and the distances must be the same
+    as with the sagged pose always computed."""
+    from robodance.robot import collision
+
+    cfg = load_robot(toml)
+    rm = load_model(cfg)
+    m = rm.model
+    d = mujoco.MjData(m)
+    reach = collision._sag_of(m).reach
+    pairs = _support_pairs(rm)
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        d.qpos[:] = rm.qpos(cfg.lower + (cfg.upper - cfg.lower) * rng.uniform(0, 1, cfg.num_joints))
+        mujoco.mj_kinematics(m, d)
+        before = d.geom_xpos.copy()
+        low = sagged(m, d)
+        moved = np.linalg.norm(low.geom_xpos - before, axis=1)
+        assert np.all(moved <= reach + 1e-12), (moved - reach).max()
+        for distmax in (0.02, 0.1, 0.5):
+            got = pair_distances(m, d, pairs, distmax)
+            want = [
+                min(
+                    mujoco.mj_geomDistance(m, d, a, b, distmax, None),
+                    mujoco.mj_geomDistance(m, low, a, b, distmax, None),
+                )
+                for a, b in pairs
+            ]
+            assert got.tolist() == want
+
+
 def _raised_arms(fps: float = 30.0, seconds: float = 8.0) -> PoseSequence:
     """A dancer facing the camera who raises both straight arms from hanging, out to the side and
     up overhead, and back (a desk arm following it upside down reaches down to its table)."""
