@@ -88,7 +88,15 @@ STATS: dict[str, tuple[str, float]] = {
     "torso_lean_p50": ("torso lean p50 (deg)", 0.0),
     "period_p50": ("dominant period of the arm motion p50 over takes (s)", 0.6),
     "period_strength_p50": ("its autocorrelation peak p50 over takes", 0.1),
+    # The family the corpus added for the recordings' hands-on-the-hips stepping (generator 3):
+    # its own carriage, fitted on D1's takes of it (the recordings name their adavu).
+    "tattal_elbow_p50": ("kuditta tattal: elbow flexion p50 (deg)", 4.0),
+    "tattal_bent_share": ("kuditta tattal: share of arm-frames bent", 0.04),
+    "tattal_pelvis_speed_p50": ("kuditta tattal: pelvis speed p50 (m/s)", 0.03),
 }
+
+#: The adavu family whose frames the ``tattal_*`` statistics are measured on.
+TATTAL = "kuditta_tattal"
 
 
 def _arm_frames(takes: list[Take]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -121,6 +129,12 @@ def summary(takes: list[Take]) -> dict[str, float]:
     def pct(key: str, q: float) -> float:
         return float(np.percentile(pooled(takes, key), q))
 
+    # Recorded takes are one adavu each; corpus takes are cut down to the family's frames.
+    fam = [t for t in takes if t.labels is None and t.group == TATTAL] + _family_takes(
+        [t for t in takes if t.labels is not None], TATTAL
+    )
+    tattal = _partial(fam)
+
     return {
         "elbow_p25": float(np.percentile(el, 25)),
         "elbow_p50": float(np.percentile(el, 50)),
@@ -145,13 +159,21 @@ def summary(takes: list[Take]) -> dict[str, float]:
         "torso_lean_p50": pct("torso_lean_deg", 50),
         "period_p50": med(per),
         "period_strength_p50": med(strength),
+        "tattal_elbow_p50": tattal["elbow_p50"],
+        "tattal_bent_share": tattal["bent_share"],
+        "tattal_pelvis_speed_p50": tattal["pelvis_speed_p50"],
     }
 
 
-def error(stats: dict[str, float], target: dict[str, float]) -> float:
-    """Weighted squared distance of corpus statistics from the target's (fitted rows only)."""
+def error(stats: dict[str, float], target: dict[str, float], *, common: bool = False) -> float:
+    """Weighted squared distance of corpus statistics from the target's (fitted rows only; a
+    statistic the corpus cannot measure, e.g. of a family it does not dance, costs 100).
+    ``common``: only the statistics fitted before generator 3 (no ``tattal_*``), to compare
+    with the earlier calibration's figures."""
     total = 0.0
     for key, (_, scale) in STATS.items():
+        if common and key.startswith("tattal_"):
+            continue
         if scale > 0 and math.isfinite(target[key]):
             d = stats[key] - target[key]
             total += (d / scale) ** 2 if math.isfinite(d) else 100.0
@@ -176,6 +198,11 @@ STEPS: dict[str, float] = {
     "waist_elev": 6.0,
     "waist_plane": 10.0,
     "waist_rot": 10.0,
+    "hips_plane": 8.0,
+    "hips_elev": 6.0,
+    "hips_elbow": 6.0,
+    "tattal_cards": 1.0,
+    "tattal_rise": 0.01,
     "first_variation": 2.0,
     "move_fraction": 0.08,
     "move_max": 0.15,
@@ -332,7 +359,10 @@ def per_family(before: list[Take], after: list[Take], real: list[Take]) -> tuple
 
 
 def _partial(takes: list[Take]) -> dict[str, float]:
-    """The per-frame statistics of :func:`summary` (no periods or hold runs)."""
+    """The per-frame statistics of :func:`summary` (no periods or hold runs); NaN without takes
+    (a family the hand-tuned corpus does not dance)."""
+    if not takes:
+        return dict.fromkeys((*FAMILY_COLS, "pelvis_speed_p50"), math.nan)
     el, ev, _ = _arm_frames(takes)
     bent = el >= BENT_DEG
     st = ~bent & (ev >= 60)
@@ -342,6 +372,7 @@ def _partial(takes: list[Take]) -> dict[str, float]:
         "stretched_elev": float(np.median(ev[st])) if st.any() else math.nan,
         "wrist_speed_p95": float(np.percentile(pooled(takes, "wrist_speed_smooth_mps"), 95)),
         "knee_p50": float(np.median(pooled(takes, "knee_flexion_deg"))),
+        "pelvis_speed_p50": float(np.median(pooled(takes, "pelvis_speed_smooth_mps"))),
     }
 
 
@@ -407,16 +438,30 @@ def write_params(fitted: MotionParams, d1_takes: int, trace: list[dict[str, Any]
     comment = (
         f"Fitted on dancer D1 of the shared Kinect recordings ({d1_takes} takes) by\n"
         "`python bench/bench_calibration.py --fit`: a bounded coordinate search on summary statistics\n"
-        f"of the motion (error {trace[0]['error']:.1f} -> {trace[-1]['error']:.1f}); dancer D2 is held out for the\n"
-        "report (docs/corpus.md). The default of the corpus."
+        f"of the motion (error {trace[0]['error']:.1f} -> {trace[-1]['error']:.1f}, starting from the "
+        f"{trace[0].get('start', 'hand_tuned')} values);\n"
+        "dancer D2 is held out for the report (docs/corpus.md). The default of the corpus."
     )
     text = format_toml({
         "calibrated": (comment, fitted),
-        "hand_tuned": ("The values written by hand before the calibration (corpus generator 1);\n"
-                       "`synthesize(..., motion=\"hand_tuned\")` still makes that corpus, byte for byte.", HAND_TUNED),
+        "hand_tuned": ("The values written by hand before the calibration (corpus generator 1, which had no\n"
+                       "kuditta tattal: tattal_cards = 0); since generator 3 a resting hand is held by the\n"
+                       "contact (robodance/pose/corpus/adavus.py, on_the_body), so it is that corpus but for the\n"
+                       "waist carriage.", HAND_TUNED),
     })  # fmt: skip
     write_text(PARAMS_FILE, text)
     print(f"wrote {PARAMS_FILE}")
+
+
+def _shipped() -> MotionParams:
+    from robodance.pose.corpus.params import CALIBRATED
+
+    return CALIBRATED
+
+
+def _clipped(p: MotionParams) -> MotionParams:
+    """``p`` with every parameter inside its bounds (bounds tightened since ``p`` was fitted)."""
+    return p.replaced(**{k: float(np.clip(v, *BOUNDS[k])) for k, v in p.as_dict().items()})
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -425,6 +470,13 @@ def main(argv: list[str] | None = None) -> int:
         "--fit", action="store_true", help="fit on D1 and rewrite robodance/pose/corpus/params.toml"
     )
     ap.add_argument("--sweeps", type=int, default=4, help="coordinate-search sweeps (default 4)")
+    ap.add_argument(
+        "--start",
+        choices=("hand_tuned", "calibrated"),
+        default="hand_tuned",
+        help="where the search starts: the hand-tuned values (default) or the shipped calibrated ones, "
+        "clipped into the bounds (to go on from an earlier fit)",
+    )
     ap.add_argument("--no-write", action="store_true", help="print only; write no results or figure")
     args = ap.parse_args(argv)
 
@@ -441,7 +493,9 @@ def main(argv: list[str] | None = None) -> int:
     fit_data: dict[str, Any] = {}
     if args.fit:
         t0 = time.perf_counter()
-        fitted, trace = fit(s1, sweeps=args.sweeps)
+        start = HAND_TUNED if args.start == "hand_tuned" else _clipped(_shipped())
+        fitted, trace = fit(s1, start, sweeps=args.sweeps)
+        trace[0]["start"] = args.start
         fit_data = {"seconds": time.perf_counter() - t0, "trace": trace}
         print(f"fit: {fit_data['seconds']:.0f} s; {fitted.as_dict()}")
         if not args.no_write:
@@ -460,7 +514,9 @@ def main(argv: list[str] | None = None) -> int:
     fam, fam_data = per_family(before, after, d2)
     th, th_data = per_thala(before, after, s2)
     err = {"before_vs_D2": error(sb, s2), "after_vs_D2": error(sa, s2), "before_vs_D1": error(sb, s1),
-           "after_vs_D1": error(sa, s1), "D1_vs_D2": error(s1, s2)}  # fmt: skip
+           "after_vs_D1": error(sa, s1), "D1_vs_D2": error(s1, s2),
+           "common": {"before_vs_D2": error(sb, s2, common=True), "after_vs_D2": error(sa, s2, common=True),
+                      "D1_vs_D2": error(s1, s2, common=True)}}  # fmt: skip
     print(tab, ov, fam, th, err, sep="\n\n")
     if args.no_write:
         return 0
@@ -480,7 +536,10 @@ def main(argv: list[str] | None = None) -> int:
         f"Weighted error of the fitted statistics (the fit's objective): corpus vs D2 "
         f"**{err['before_vs_D2']:.0f} before, {err['after_vs_D2']:.0f} after** (vs D1, the fit's own "
         f"target: {err['before_vs_D1']:.0f} -> {err['after_vs_D1']:.0f}; the two dancers differ from each "
-        f"other by {err['D1_vs_D2']:.0f}).",
+        f"other by {err['D1_vs_D2']:.0f}). The hand-tuned corpus dances no kuditta tattal: each of the three "
+        f"`kuditta tattal` statistics costs it 100. Over the statistics the calibration of generator 2 fitted "
+        f"(all but those three): **{err['common']['before_vs_D2']:.0f} before, {err['common']['after_vs_D2']:.0f} "
+        f"after** (D1 vs D2: {err['common']['D1_vs_D2']:.0f}).",
         "",
         tab,
         "",

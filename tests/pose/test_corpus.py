@@ -370,11 +370,33 @@ def test_joining_steps_forward_with_the_hands_together() -> None:
     assert np.linalg.norm(p[:, R_WRIST] - p[:, L_WRIST], axis=-1).min() < 0.3
 
 
+def test_kuditta_tattal_rises_and_strikes_with_the_fists_on_the_hips() -> None:
+    bpm = 70.0
+    perf, p = _dance("kuditta_tattal", 0, bpm=bpm)
+    hip = _mid_hip(p)
+    h = float(perf.body[0, NECK, 1] - _mid_hip(perf.body[:1])[0, 1]) / 0.288  # the dancer's height
+    for sh, el, wr, hp in ((R_SHOULDER, 3, R_WRIST, R_HIP), (L_SHOULDER, 6, L_WRIST, L_HIP)):
+        # The wrist rests at the side of the hips: from the hip joint's height to a hand's width
+        # above it, outside the hip joint, the elbow bent about a right angle and out to the side.
+        up = p[:, wr, 1] - p[:, hp, 1]
+        assert np.all((up > 0.0) & (up < 0.12 * h))
+        assert np.all(np.abs(p[:, wr, 0] - hip[:, 0]) > np.abs(p[:, hp, 0] - hip[:, 0]))
+        u, v = p[:, el] - p[:, sh], p[:, wr] - p[:, el]
+        flex = np.degrees(
+            np.arccos(np.sum(u * v, -1) / np.linalg.norm(u, axis=-1) / np.linalg.norm(v, axis=-1))
+        )
+        assert 85.0 < np.median(flex) < 115.0  # about a right angle (the waist bends it ~120°)
+        assert np.all(np.abs(p[:, el, 0] - hip[:, 0]) > np.abs(p[:, wr, 0] - hip[:, 0]))  # elbows out
+    # The body rises on the balls of the feet and drops with the heel strike: once every two strokes.
+    assert np.ptp(hip[:, 1]) > 0.02
+    assert _dominant_period(hip[:, 1], 30.0, 0.5, 3.0) == pytest.approx(2 * 60 / bpm, rel=0.1)
+
+
 def test_families_are_all_tested() -> None:
     """Every family has a characteristic test above (this list must grow with FAMILIES)."""
     assert FAMILY_NAMES == [
         "tatta", "natta", "visharu", "tatti_mettu", "kuditta_mettu", "kuditta_nattal",
-        "mandi", "sarika", "tei_tei_dhatta", "tirmana", "joining",
+        "mandi", "sarika", "tei_tei_dhatta", "tirmana", "joining", "kuditta_tattal",
     ]  # fmt: skip
 
 

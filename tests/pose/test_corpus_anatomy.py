@@ -17,7 +17,16 @@ from hypothesis import strategies as st
 
 from robodance.errors import UsageError
 from robodance.pose.corpus import FAMILIES, synthesize
-from robodance.pose.corpus.adavus import WAIST_BOX, carriage, waist_fist, waist_ok
+from robodance.pose.corpus.adavus import (
+    CONTACT_BOXES,
+    WAIST_BOX,
+    _pose_style,
+    _wrist_offset,
+    carriage,
+    on_the_body,
+    waist_fist,
+    waist_ok,
+)
 from robodance.pose.corpus.body import sample_dancer
 from robodance.pose.corpus.camera import camera_from_metadata
 from robodance.pose.corpus.params import BOUNDS, CALIBRATED, HAND_TUNED, MOTION_PARAMS, MotionParams, resolve
@@ -164,14 +173,72 @@ def test_a_parameter_file_out_of_bounds_is_refused(tmp_path) -> None:  # type: i
     assert load(path) == {"calibrated": good}  # the file round-trips
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="found by a random run of test_every_adavu_is_anatomically_sane (2026-12-20): with the old "
-    "hand_tuned parameters, tatta 0 at 67 BPM vilambita, dancer of seed 168, the wrist comes 0.075 m "
-    "(0.046 H) from the torso axis, under the 0.05 H bound: the waist contact scaling of the style "
-    "offsets is not enough for every dancer; to fix in the corpus",
-)
 def test_found_wrist_in_the_torso_hand_tuned_tatta_seed_168() -> None:
+    """Found by a random run of the property test (2026-12-20): with the hand-tuned waist carriage
+    the wrist of dancer seed 168 (narrow shoulders) came 0.046 H from the torso axis while
+    standing, hands on the waist. Since generator 3 a resting hand is held by the contact
+    (:func:`~robodance.pose.corpus.adavus.on_the_body`, ``CONTACT_SCALE``)."""
     test_every_adavu_is_anatomically_sane.hypothesis.inner_test(  # type: ignore[attr-defined]
         adavu=("tatta", 0), thala="adi", laya="vilambita", bpm=67.0, seed=168, motion="hand_tuned"
     )
+
+
+def test_found_wrist_in_the_torso_hand_tuned_tatta_seed_186() -> None:
+    """Another of the same kind, found by a sweep over 200 dancer seeds (0.048 H)."""
+    test_every_adavu_is_anatomically_sane.hypothesis.inner_test(  # type: ignore[attr-defined]
+        adavu=("tatta", 0), thala="adi", laya="vilambita", bpm=67.0, seed=186, motion="hand_tuned"
+    )
+
+
+def test_without_the_contact_the_fist_sinks_into_the_waist(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Fault injection: the dancer's own proportions and style, uncorrected, take this dancer's
+    wrist into the torso; the anatomy check catches it."""
+    from robodance.pose.corpus import adavus
+
+    monkeypatch.setattr(adavus, "on_the_body", lambda d, pose, angles: angles)
+    with pytest.raises(AssertionError):
+        test_found_wrist_in_the_torso_hand_tuned_tatta_seed_186()
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**20), pose=st.sampled_from(sorted(CONTACT_BOXES)),
+       motion=st.sampled_from(["calibrated", "hand_tuned"]))  # fmt: skip
+def test_every_dancer_rests_the_hand_inside_its_box(seed: int, pose: str, motion: str) -> None:
+    """Whatever a dancer's proportions and style, the resting wrist lands in its box (measured
+    with the dancer's own body), and a carriage already inside is left as the dancer holds it."""
+    d = sample_dancer(np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1, 0))), 0)
+    held = tuple(
+        float(x) for x in np.asarray(carriage(pose, resolve(motion))) + _pose_style(d.style_seed, pose)
+    )
+    fixed = on_the_body(d, pose, held)  # type: ignore[arg-type]
+    off = _wrist_offset(d, fixed)
+    for v, (lo, hi) in zip(off, CONTACT_BOXES[pose], strict=True):
+        assert lo - 1e-6 <= v <= hi + 1e-6
+    if all(lo <= v <= hi for v, (lo, hi) in zip(_wrist_offset(d, held), CONTACT_BOXES[pose], strict=True)):  # type: ignore[arg-type]
+        assert fixed == held
+
+
+@settings(max_examples=24, deadline=None, derandomize=True)
+@given(
+    adavu=st.sampled_from([("kuditta_tattal", 0), ("kuditta_tattal", 1), ("tatta", 0)]),
+    laya=st.sampled_from(["vilambita", "madhya", "drut"]),
+    seed=st.integers(0, 2**16),
+    motion=st.sampled_from(["calibrated", "hand_tuned"]),
+)
+def test_hands_on_the_hips_and_waist_rest_on_the_body_surface(
+    adavu: tuple[str, int], laya: str, seed: int, motion: str
+) -> None:
+    """Hands on the hips (kuditta tattal) and on the waist are ON the body, not in it and not off
+    it: the wrist stays 0.07-0.17 H from the torso's axis (a waist is ~0.08 H, hips ~0.11 H half
+    wide, and the wrist sits a fist's thickness outside) and from the hip joint's height to
+    0.16 H above it, in every frame of the adavu."""
+    name, variation = adavu
+    perf = render_adavu(name, variation, laya=laya, bpm=80.0, passes=1, seed=seed, motion=motion)
+    height = sample_dancer(np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1, 0))), 0).height
+    seg = perf.segments[0]
+    p = perf.body[seg["start_frame"] + 15 : seg["end_frame"]]  # past the move out of standing
+    for wr, hip in ((R_WR, R_HIP), (L_WR, L_HIP)):
+        dist = _torso_distance(p, wr) / height
+        assert np.all((dist > 0.07) & (dist < 0.17)), (dist.min(), dist.max())
+        up = (p[:, wr, 1] - p[:, hip, 1]) / height
+        assert np.all((up > 0.0) & (up < 0.16)), (up.min(), up.max())

@@ -122,16 +122,9 @@ def test_rank_people_puts_the_long_near_tracks_first() -> None:
     assert [t.track_id for t in rank_people(ts)] == [2, 3, 1]
 
 
-#: The crowd of seed 1 made from the calibrated corpus (issue 19): the tracker swaps two dancers'
-#: identities at frames 244-245 and back (2 switches in 690 dancer-frames: 2.9 per 1000 against
-#: the goal of 1). A tracking limit found by the new corpus, reported, not hidden.
-SWAP = pytest.mark.xfail(
-    strict=True,
-    reason="tracker swaps two dancers at frames 244-245 of the calibrated corpus's crowd (seed 1)",
-)
-
-
-@pytest.mark.parametrize(("seed", "dancers"), [(0, 2), pytest.param(1, 3, marks=SWAP)])
+# The crowd of seed 1 made from the generator-2 corpus made the tracker swap two dancers (frames
+# 244-245, a strict xfail then); on the generator-3 corpus it keeps them apart.
+@pytest.mark.parametrize(("seed", "dancers"), [(0, 2), (1, 3)])
 def test_small_synthetic_crowds_meet_the_identity_goal(seed: int, dancers: int) -> None:
     crowd = synth_crowd(seed, dancers=dancers, bystanders=1, seconds=10)
     # The generator did what it says: dropped detections, a bystander, somebody hidden at times.

@@ -1,4 +1,4 @@
-"""The adavu vocabulary: arm positions, stances, and eleven adavu families as keyframes on strokes.
+"""The adavu vocabulary: arm positions, stances, and twelve adavu families as keyframes on strokes.
 
 An adavu family is a function that writes the keyframes of one *phrase* (one pass of its sollu:
 as many strokes as the thala has beats, so that the first speed fills one cycle) into a
@@ -30,13 +30,17 @@ from robodance.pose.corpus.params import CALIBRATED, MotionParams
 __all__ = [
     "ADAVU_NAMES",
     "ARM_POSES",
+    "CONTACT_BOXES",
+    "CONTACT_SCALE",
     "FAMILIES",
     "FAMILY_NAMES",
+    "HIPS_BOX",
     "REST",
     "WAIST_BOX",
     "Family",
     "Phrase",
     "carriage",
+    "on_the_body",
     "waist_fist",
     "waist_ok",
 ]
@@ -61,6 +65,10 @@ ARM_POSES: Final[dict[str, tuple[float, float, float, float]]] = {
     "front_low": (65.0, 45.0, 90.0, 25.0),
     # Upper arm sideways at shoulder height, forearm pointing up (tripataka at the shoulder).
     "bent_up": (10.0, 85.0, 0.0, 95.0),
+    # Fists at the hips, elbows out to the sides (kuditta tattal): the wrist rests on the side of
+    # the hips, a hand's width lower than on the waist, so the elbow bends less (~95°; solved for
+    # average proportions: 0.065 H outside and above the hip joint, 0.03 H in front of it).
+    "hips": (0.0, 39.0, 166.0, 95.0),
 }
 
 #: Poses whose elbow is meant straight (a dancer's ``elbow_soft`` bends them a little) and whose
@@ -80,6 +88,8 @@ def carriage(pose: str, params: MotionParams = CALIBRATED) -> tuple[float, float
     elif pose == "waist":
         p, e, el = p + params.waist_plane, e + params.waist_elev, el + params.waist_elbow
         r += params.waist_rot
+    elif pose == "hips":
+        p, e, el = p + params.hips_plane, e + params.hips_elev, el + params.hips_elbow
     elif pose in _BENT:
         el += params.bent_elbow
     return p, e, r, el
@@ -95,26 +105,94 @@ WAIST_BOX: Final[tuple[tuple[float, float], tuple[float, float], tuple[float, fl
 )
 
 
-def waist_fist(params: MotionParams = CALIBRATED) -> tuple[float, float, float]:
-    """Where the hands-on-the-waist position puts the left wrist for a dancer of average
-    proportions (Winter's, upright, no style offsets): (outward, up, forward) from the left hip
-    joint, in fractions of the height. :data:`WAIST_BOX` bounds it."""
+#: Where a wrist resting on the hips may be (kuditta tattal), likewise: on the side of the hips,
+#: from the hip joint's height to a hand's width above it, a little in front of the side seam.
+HIPS_BOX: Final[tuple[tuple[float, float], tuple[float, float], tuple[float, float]]] = (
+    (0.04, 0.08),
+    (0.02, 0.10),
+    (-0.03, 0.07),
+)
+
+#: The positions where the hand rests on the body, and where its wrist may be (:func:`waist_fist`).
+CONTACT_BOXES: Final[dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float]]]] = {
+    "waist": WAIST_BOX,
+    "hips": HIPS_BOX,
+}
+
+
+def waist_fist(params: MotionParams = CALIBRATED, pose: str = "waist") -> tuple[float, float, float]:
+    """Where the hands-on-the-waist position (or another of :data:`CONTACT_BOXES`) puts the left
+    wrist for a dancer of average proportions (Winter's, upright, no style offsets): (outward, up,
+    forward) from the left hip joint, in fractions of the height. :data:`WAIST_BOX` (and
+    :data:`HIPS_BOX`) bound it."""
     from robodance.pose.corpus.body import CHANNELS, Dancer, forward_kinematics
 
     h = 1.63
     d = Dancer("average", h, 0.054 * h, 0.245 * h, 0.246 * h, 0.039 * h, 0.288 * h, 0.118 * h, 0.186 * h,
                0.146 * h, 1.0, 0.5, 0.0, 0.0, 1.0, 0.0, 0.5, 60.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0)  # fmt: skip
     q = {k: np.array([v]) for k, v in CHANNELS.items()}
-    for k, v in zip(("plane", "elev", "rot", "elbow"), carriage("waist", params), strict=True):
+    for k, v in zip(("plane", "elev", "rot", "elbow"), carriage(pose, params), strict=True):
         q[f"l_{k}"] = np.array([v])
     pts = forward_kinematics(d, q, np.zeros(1))[0]
     off = (pts[7] - pts[11]) / h
     return float(off[0]), float(off[1]), float(off[2])
 
 
+def _wrist_offset(d: Dancer, angles: tuple[float, float, float, float]) -> npt.NDArray[np.float64]:
+    """The left wrist of dancer ``d`` standing upright with the left arm at ``angles`` (plane,
+    elev, rot, elbow): (outward, up, forward) from the left hip joint, in fractions of the height."""
+    from robodance.pose.corpus.body import CHANNELS, forward_kinematics
+
+    q = {k: np.array([v]) for k, v in CHANNELS.items()}
+    for k, v in zip(("plane", "elev", "rot", "elbow"), angles, strict=True):
+        q[f"l_{k}"] = np.array([v])
+    pts = forward_kinematics(d, q, np.zeros(1))[0]
+    out: npt.NDArray[np.float64] = (pts[7] - pts[11]) / d.height
+    return out
+
+
+#: How far inside its box (fractions of the height) a dancer's resting wrist is put when their
+#: proportions and style would take it out: room for the (scaled) jitter and micro-motion.
+_CONTACT_MARGIN: Final[float] = 0.01
+
+
+@functools.cache
+def on_the_body(
+    d: Dancer, pose: str, angles: tuple[float, float, float, float]
+) -> tuple[float, float, float, float]:
+    """A contact position (:data:`CONTACT_BOXES`) as dancer ``d`` can hold it: ``angles`` (the
+    carriage with the dancer's style) if they keep the wrist in the box for the dancer's own
+    proportions, else the nearest angles (least squares in elevation, rotation and elbow) that
+    put it back, :data:`_CONTACT_MARGIN` inside the box. A narrow-shouldered dancer's fist would
+    otherwise sink into the waist (and a long-armed one's float off it)."""
+    box = CONTACT_BOXES[pose]
+    off = _wrist_offset(d, angles)
+    if all(lo <= v <= hi for v, (lo, hi) in zip(off, box, strict=True)):
+        return angles
+    from scipy.optimize import least_squares
+
+    target = np.array([min(max(v, lo + _CONTACT_MARGIN), hi - _CONTACT_MARGIN)
+                       for v, (lo, hi) in zip(off, box, strict=True)])  # fmt: skip
+    p0, e0, r0, el0 = angles
+
+    def residual(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        a = (p0, e0 + float(x[0]), r0 + float(x[1]), el0 + float(x[2]))
+        out: npt.NDArray[np.float64] = np.r_[(_wrist_offset(d, a) - target) * 100.0, 0.01 * x]
+        return out  # the wrist in % of the height, the angles in degrees
+
+    lo_el, hi_el = -el0 + 5.0, 145.0 - el0
+    x = least_squares(residual, np.zeros(3), bounds=([-40.0, -60.0, lo_el], [40.0, 60.0, hi_el])).x
+    return (p0, e0 + float(x[0]), r0 + float(x[1]), el0 + float(x[2]))
+
+
 def waist_ok(params: MotionParams) -> bool:
-    """Whether the waist position of these parameters keeps the fist on the waist."""
-    return all(lo <= v <= hi for v, (lo, hi) in zip(waist_fist(params), WAIST_BOX, strict=True))
+    """Whether the contact positions of these parameters keep the fist on the waist and the wrist
+    on the hips (every box of :data:`CONTACT_BOXES`)."""
+    return all(
+        lo <= v <= hi
+        for pose, box in CONTACT_BOXES.items()
+        for v, (lo, hi) in zip(waist_fist(params, pose), box, strict=True)
+    )
 
 
 #: SD (deg) of a dancer's own offsets to each arm position (plane, elev, rot, elbow): no two
@@ -125,16 +203,19 @@ _SIGN: Final[dict[str, float]] = {"l": 1.0, "r": -1.0}  # + x is the dancer's le
 _OTHER: Final[dict[str, str]] = {"l": "r", "r": "l"}
 
 
-#: Scale of the style offsets of the positions where the hand touches the body (the fist on the
-#: the waist): dancers vary the elbow there only a little, or the fist would sink into the waist.
-_CONTACT_STYLE: Final[dict[str, float]] = {"waist": 0.35}
+#: Scale of the variation of the positions where the hand rests on the body (the fist on the
+#: waist, the wrist on the hips): a dancer's own offsets, the per-key angle jitter and the arm's
+#: micro-motion while it rests there. The hand is held by the contact: the arm moves only a
+#: little, or the fist would sink into the waist (with the full variation a dancer's wrist came
+#: within 0.046 H of the torso's axis).
+CONTACT_SCALE: Final[dict[str, float]] = {"waist": 0.35, "hips": 0.35}
 
 
 @functools.cache
 def _pose_style(style_seed: int, pose: str) -> npt.NDArray[np.float64]:
     """A dancer's own offsets (deg) to an arm position, the same in every take."""
     rng = np.random.default_rng([style_seed, list(ARM_POSES).index(pose)])
-    out: npt.NDArray[np.float64] = rng.normal(0.0, _POSE_STYLE_SD) * _CONTACT_STYLE.get(pose, 1.0)
+    out: npt.NDArray[np.float64] = rng.normal(0.0, _POSE_STYLE_SD) * CONTACT_SCALE.get(pose, 1.0)
     return out
 
 
@@ -210,13 +291,18 @@ class Phrase:
             merged.update(part)
         merged.update(channels)
         for name, value in merged.items():
+            if name.startswith(("l_", "r_")) and name[2:] == "hold":
+                # Not a joint: how much the arm varies (1 free, less resting on the body).
+                self.keys.setdefault(name, []).append(Key(t, value, dur, flow))
+                continue
             if name.startswith(("l_", "r_")) and name[2:] in ("turn", "thigh", "knee"):
                 self.stance[name] = value
                 jit = 0.3 * self.dancer.angle_jitter
             elif (name.startswith("root_") and name != "root_yaw") or name == "head_glide":
                 jit = 0.004
             else:
-                jit = self.dancer.angle_jitter
+                # A hand resting on the body varies only a little (CONTACT_SCALE).
+                jit = self.dancer.angle_jitter * merged.get(f"{name[:2]}hold", 1.0)
             v = value + float(self.rng.normal(0.0, jit))
             self.keys.setdefault(name, []).append(Key(t, v, dur, flow))
 
@@ -245,8 +331,12 @@ class Phrase:
 
     # -- posture helpers --------------------------------------------------------------------
     def arm(self, side: str, pose: str, *, elev: float = 0.0, plane: float = 0.0) -> dict[str, float]:
-        """Channels of one arm in a named position (with the dancer's style and offsets)."""
+        """Channels of one arm in a named position (with the dancer's style and offsets), and its
+        ``{side}_hold``: the scale of the arm's angle jitter and micro-motion there (1, or
+        :data:`CONTACT_SCALE` where the hand rests on the body)."""
         p, e, r, el = np.asarray(carriage(pose, self.params)) + _pose_style(self.dancer.style_seed, pose)
+        if pose in CONTACT_BOXES:
+            p, e, r, el = on_the_body(self.dancer, pose, (float(p), float(e), float(r), float(el)))
         if pose in _STRAIGHT:
             el += self.dancer.elbow_soft
         if pose in _SHOULDER_HEIGHT:
@@ -256,6 +346,7 @@ class Phrase:
             f"{side}_elev": float(e + elev),
             f"{side}_rot": float(r),
             f"{side}_elbow": float(max(el, 2.0)),
+            f"{side}_hold": CONTACT_SCALE.get(pose, 1.0),
         }
 
     def arms(self, left: str, right: str | None = None) -> dict[str, float]:
@@ -619,6 +710,42 @@ def joining(p: Phrase) -> None:
         p.stamp(s, "r" if s % 2 == 0 else "l")
 
 
+def kuditta_tattal(p: Phrase) -> None:
+    """Kuditta tattal adavu: rise onto the balls of both feet, then strike a heel; fists at the hips.
+
+    In aramandi with the fists at the hips and the elbows out to the sides, the dancer rises on
+    the balls of both feet ("tei": the body lifts by ``MotionParams.tattal_rise``, more for a
+    sharper dancer) and strikes the heel down ("ya"): the right foot in the first half of the
+    phrase, the left in the second; the weight goes onto the striking foot and the chest turns a
+    little toward it; the head is still. Variation 0: rise and strike on alternate strokes.
+    1: one rise, then the heels strike alternately for the rest of the half (the body stays
+    low), the head tilting toward the first strike. 2: as 0, the arm of the half's side opens
+    sideways on the half's first rise and comes back to the hip on its last stroke, the head
+    following the hand. 3: as 0 in natyarambhe (the later variations move the arms).
+    """
+    rise = p.params.tattal_rise * (0.7 + 0.6 * p.dancer.sharpness)
+    base = "natyarambhe" if p.variation == 3 else "hips"
+    p.pose(0, p.aramandi(), p.arms(base), p.neutral())
+    for start, n, side in p.halves():
+        if p.variation == 2:
+            p.pose(start, p.arm(side, "natyarambhe"), p.arm(_OTHER[side], "hips"), p.look(side, tilt=4.0))
+            if n > 2:
+                p.pose(start + n - 1, p.arms("hips"), p.neutral())
+        elif p.variation == 1:
+            p.pose(start, p.look(side, tilt=6.0), head_yaw=0.0)
+        for k in range(n):
+            s = start + k
+            rising = k == 0 if p.variation == 1 else k % 2 == 0
+            if rising:
+                p.pose(s, p.at(), root_y=rise, torso_yaw=0.0)
+                p.stamp(s, strength=0.3)  # the toes meet the floor
+                continue
+            # Variation 1 strikes both heels in turn from the half's side; the others its side.
+            foot = _OTHER[side] if p.variation == 1 and k % 2 == 0 else side
+            p.pose(s, p.shift(foot, 0.5), root_y=0.0, torso_yaw=3.0 * _SIGN[foot])
+            p.stamp(s, foot, strength=1.0 if foot == side else 0.8)
+
+
 @dataclass(frozen=True)
 class Family:
     """An adavu family: its name, how many variations it has, and phrases per pass."""
@@ -647,6 +774,7 @@ FAMILIES: Final[tuple[Family, ...]] = (
     Family("tei_tei_dhatta", tei_tei_dhatta, 2),
     Family("tirmana", tirmana, 2, phrases=2),
     Family("joining", joining, 3),
+    Family("kuditta_tattal", kuditta_tattal, 4),
 )
 
 #: Names of the families (what ``adavus=`` selects from).

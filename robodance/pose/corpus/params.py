@@ -53,6 +53,12 @@ class MotionParams:
         waist_plane, waist_elev, waist_rot, waist_elbow: Added to the hands-on-the-waist position
             (the fist must still land on the side of the waist: :func:`~.adavus.waist_fist`).
         bent_elbow: Added to the elbow of the bent positions (hand at the chest, forearm up).
+        hips_plane, hips_elev, hips_elbow: Added to the hands-on-the-hips carriage of kuditta
+            tattal (wrists at the hips, elbows out to the sides; the wrist must still rest on the
+            side of the hips: :func:`~.adavus.waist_ok`).
+        tattal_cards: Kuditta tattal cards in each deal of the adavu families (every other family
+            has one): the share of the corpus danced with the hands on the hips.
+        tattal_rise: How far the body rises (m) on the balls of the feet in kuditta tattal.
         first_variation: How many times more often the first variation of a family (mostly hands
             on the waist) is danced than each other one.
         arm_vmax, elbow_vmax: Largest mean speed of a shoulder / elbow move.
@@ -77,6 +83,11 @@ class MotionParams:
     waist_rot: float = 0.0
     waist_elbow: float = 0.0
     bent_elbow: float = 0.0
+    hips_plane: float = 0.0
+    hips_elev: float = 0.0
+    hips_elbow: float = 0.0
+    tattal_cards: float = 1.0
+    tattal_rise: float = 0.03
     first_variation: float = 3.0
     arm_vmax: float = 120.0
     elbow_vmax: float = 180.0
@@ -109,12 +120,21 @@ class MotionParams:
 BOUNDS: Final[dict[str, tuple[float, float]]] = {
     "stretched_plane": (-20.0, 30.0),
     "stretched_elev": (-20.0, 20.0),
-    "stretched_elbow": (-5.0, 40.0),
+    # Natyarambhe and the stretches keep their elbows nearly straight (18° + a dancer's 0-15°
+    # softness, at most 20° more): bent further they are no longer stretched positions, and the
+    # fit bent them past 50° to move stretched frames across the bent-share threshold (70°).
+    "stretched_elbow": (-5.0, 20.0),
     "waist_plane": (-10.0, 70.0),
     "waist_elev": (-10.0, 30.0),
     "waist_rot": (-80.0, 20.0),
     "waist_elbow": (-20.0, 15.0),
     "bent_elbow": (-20.0, 15.0),
+    "hips_plane": (-20.0, 40.0),
+    "hips_elev": (-15.0, 30.0),
+    "hips_elbow": (-20.0, 20.0),
+    # At most 8 of every 18 adavus danced: the corpus stays a corpus of every family.
+    "tattal_cards": (0.0, 8.0),
+    "tattal_rise": (0.0, 0.06),  # on the balls of the feet, not a jump
     "first_variation": (1.0, 12.0),
     "arm_vmax": (60.0, 240.0),
     "elbow_vmax": (90.0, 360.0),
