@@ -104,6 +104,11 @@ def main(argv: list[str] | None = None) -> int:
         "--presets", default=",".join(PRESETS), help="presets to train and evaluate (default: all)"
     )
     ap.add_argument("--no-train", action="store_true", help="evaluate the finished runs in --work only")
+    ap.add_argument(
+        "--corpus-only",
+        action="store_true",
+        help="train nothing on the Kinect data: tables 2 and 3 only; table 1 is kept from the last run, marked so",
+    )
     ap.add_argument("--render-only", action="store_true", help="rewrite docs/RESULTS.md from the last JSON")
     args = ap.parse_args(argv)
     saved = REPO / "bench" / "results" / "results_generate.json"
@@ -151,17 +156,27 @@ def main(argv: list[str] | None = None) -> int:
     r2 = evaluate(mc, kinect, names=nc, real_name="Kinect D1+D2", **kw)
     r3 = evaluate(mc, held_out, names=nc, real_name=f"procedural corpus, held out (seed {EVAL_SEED})", **kw)
     bas = {name: _bas(path) for name, path in zip(nc, mc, strict=True) if name.split(" ")[0] in SEEDED}
-    # Table 1 last: with --no-train, runs on D1 still training when the corpus tables are done count.
-    on_d1 = [_train_export(n, d1, work / "kinect_d1", corpus_frames, "Kinect D1", k, train_missing=train_missing)
-             for n, k in rows]  # fmt: skip
-    m1, n1 = have(on_d1)
-    if not m1:
-        print("results_generate: no model trained on D1 yet (--no-train); nothing written")
-        return 1
-    r1 = evaluate(m1, d2, names=n1, real_name="Kinect D2", **kw)
-    left_out = {"d1": [nm for p, nm in zip(on_d1, names, strict=True) if p is None],
-                "corpus": [nm for p, nm in zip(on_corpus, names, strict=True) if p is None]}  # fmt: skip
     previous = _previous(saved)
+    table1_from: str | None = None
+    if args.corpus_only:
+        # No weights are trained on the Kinect data in this run: table 1 stays the last run's.
+        if not saved.exists():
+            print("results_generate: --corpus-only needs an earlier run's table 1 in results_generate.json")
+            return 1
+        old = json.loads(saved.read_text())
+        r1, table1_from = old["d1_on_d2"], old.get("table1_from") or old["date"]
+        left_out = {"d1": [], "corpus": [nm for p, nm in zip(on_corpus, names, strict=True) if p is None]}
+    else:
+        # Table 1 last: with --no-train, runs on D1 still training when the corpus tables are done count.
+        on_d1 = [_train_export(n, d1, work / "kinect_d1", corpus_frames, "Kinect D1", k,
+                               train_missing=train_missing) for n, k in rows]  # fmt: skip
+        m1, n1 = have(on_d1)
+        if not m1:
+            print("results_generate: no model trained on D1 yet (--no-train); nothing written")
+            return 1
+        r1 = evaluate(m1, d2, names=n1, real_name="Kinect D2", **kw)
+        left_out = {"d1": [nm for p, nm in zip(on_d1, names, strict=True) if p is None],
+                    "corpus": [nm for p, nm in zip(on_corpus, names, strict=True) if p is None]}  # fmt: skip
     out = {
         "previous": previous,
         "date": today(),
@@ -174,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
         "presets": list(seeds),
         "left_out": left_out,
         "bas": bas,
+        "table1_from": table1_from,
     }
     (REPO / "bench" / "results").mkdir(parents=True, exist_ok=True)
     (REPO / "bench" / "results" / "results_generate.json").write_text(json.dumps(out, indent=1) + "\n")
@@ -475,6 +491,16 @@ def _not_run(out: dict[str, Any]) -> str:
     )
 
 
+def _table1_note(out: dict[str, Any]) -> str:
+    when = out.get("table1_from")
+    if not when:
+        return ""
+    return (
+        f"_Not re-run (`--corpus-only`: nothing was trained on the Kinect data this time): the figures of the run of "
+        f"{when}, its models trained on the corpus generator and Kinect import of that date._\n\n"
+    )
+
+
 def render(out: dict[str, Any]) -> str:
     r1, r2, r3 = out["d1_on_d2"], out["corpus_on_kinect"], out["corpus_on_corpus"]
     shipped = out.get("shipped", "default")
@@ -501,7 +527,7 @@ with {out.get("seeds", 1)} seeds each (`--seeds`), the paper's model and the bas
 
 ## 1. Trained on Kinect dancer D1, evaluated on dancer D2
 
-{_table(r1, "")}
+{_table1_note(out)}{_table(r1, "")}
 ## 2. Trained on the procedural corpus, evaluated on the Kinect data (D1 + D2)
 
 Seed 0 of the shipped preset (`{shipped}`) is the shipped model (`robodance/generate/models/default.onnx`).
