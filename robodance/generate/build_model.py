@@ -64,7 +64,7 @@ def build(
     The keyword arguments exist for tests and experiments; ``make model`` uses the defaults.
     Returns the figures written.
     """
-    from robodance.pose.corpus import LICENCE, synthesize
+    from robodance.pose.corpus import GENERATOR, LICENCE, synthesize
 
     out = Path(out)
     if out == DEFAULT_MODEL:
@@ -102,6 +102,7 @@ def build(
             "data": source,
             "corpus_options": CORPUS_OPTIONS,
             "licence": LICENCE,
+            "corpus_generator": GENERATOR,  # a model of another generator's corpus is not `make model`'s
             "frames": gen.info.training.get("data", {}).get("frames"),
             "epochs": gen.info.training.get("epochs"),
             "seed": TRAIN_SEED,

@@ -10,6 +10,7 @@ pytest.importorskip("torch")
 
 from robodance.generate.build_model import build
 from robodance.generate.runtime import Generator
+from robodance.pose.corpus import GENERATOR
 from tests.generate.conftest import TINY
 
 
@@ -27,6 +28,7 @@ def test_two_builds_give_the_same_figures(tmp_path, name):
     assert (tmp_path / "a.onnx").read_bytes() == (tmp_path / "b.onnx").read_bytes()
     written = json.loads((tmp_path / "a.json").read_text())
     assert written["training"]["corpus_options"]["noise_px"] == 0.0
+    assert written["training"]["corpus_generator"] == GENERATOR  # which corpus make model trained on
     assert written["evaluation"]["floor"]["fid_k"] >= 0.0
     g = Generator.load(tmp_path / "a.onnx")
     assert g.preset == preset and "beat" in g.codec.condition  # the corpus carries beat labels

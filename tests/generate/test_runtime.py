@@ -144,6 +144,20 @@ def test_shipped_model_is_small_and_described():
     assert "Kinect" not in json.dumps(figures["training"])  # never trained on the shared data
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 19: the shipped default.onnx was trained on the corpus of generator 1 (hand-tuned, before "
+    "default.json recorded the generator); `make model` now trains on generator 3, so it does not rebuild the "
+    "shipped file; the rebuild (120 epochs, ~3 min on a quiet 2-core host) did not fit the session of 2026-12-20 "
+    "(82-93 s per epoch niced under a load of 10)",
+)
+def test_shipped_model_was_trained_on_the_corpus_make_model_makes():
+    from robodance.pose.corpus import GENERATOR
+
+    figures = json.loads(DEFAULT_MODEL.with_suffix(".json").read_text())
+    assert figures["training"].get("corpus_generator") == GENERATOR
+
+
 def test_shipped_model_is_stable_for_a_minute():
     """60 s of dance: coordinates stay bounded, the safety clip never fires, and the arms keep moving."""
     g = Generator.load()
