@@ -9,8 +9,9 @@ sample: it depends on where the interrupts happened to land. This gives the boun
   registers and locals of avr-gcc's ``__prologue_saves__`` (``-mcall-prologues``: r26:r27 hold
   the locals, the entry offset says how many of its 18 pushes run);
 * calls (``call``/``rcall``, 2 bytes of return address) and tail jumps into other functions,
-  from the targets objdump prints; a recursive cycle or an indirect call (``icall``) outside
-  libgcc's helpers cannot be bounded and is an error;
+  found by the target address objdump prints (its symbol name may be an unrelated absolute one);
+  a call or jump into the middle of another function, a recursive cycle or an indirect call
+  (``icall``) outside libgcc's helpers cannot be bounded and is an error;
 * the deepest path from ``main`` (plus the 2 bytes of crt0's ``call main``), then interrupts on
   top of it at its deepest point: an ISR that re-enables interrupts (``sei``) may be interrupted
   by every other ISR, so the bound adds every such ISR once and the deepest of the others
@@ -22,6 +23,7 @@ sample: it depends on where the interrupts happened to land. This gives the boun
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import re
 import subprocess
@@ -50,13 +52,35 @@ class Function:
 
 
 def parse(disassembly: str) -> dict[str, Function]:
+    lines = disassembly.splitlines()
+    # Each call's or jump's target by its address, not by the name objdump gives it: that name is
+    # the nearest symbol below the address, which may be an absolute one (``__stack+0x71`` for a
+    # branch inside a function placed above 0x8ff); at one address the last label names the code.
+    starts: dict[int, str] = {}
+    for line in lines:
+        m = _FUNC.match(line)
+        if m:
+            starts[int(m.group(1), 16)] = m.group(2)
+    addrs = sorted(starts)
+
+    def resolve(addr: str | None, name: str) -> tuple[str, int]:
+        """(function, offset into it) of a target."""
+        if addr is None:  # no address printed: trust the name
+            fn, _, off = name.partition("+")
+            return fn, int(off, 16) if off else 0
+        a = int(addr, 16)
+        i = bisect.bisect_right(addrs, a) - 1
+        if i < 0:
+            raise SystemExit(f"a target below every function: {name} (0x{a:x})")
+        return starts[addrs[i]], a - addrs[i]
+
     funcs: dict[str, Function] = {}
     cur: Function | None = None
     recent: list[tuple[str, str]] = []
     level = base = 0  # bytes this function has on the stack here; its prologue's share
     prologue = True
     sp_set = False  # the prologue has written SPL (its frame is set up: it ends there)
-    for line in disassembly.splitlines():
+    for line in lines:
         m = _FUNC.match(line)
         if m:
             cur = Function(m.group(2), int(m.group(1), 16))
@@ -67,7 +91,8 @@ def parse(disassembly: str) -> dict[str, Function]:
         if not m or cur is None:
             continue
         op, args = m.group(2), re.sub(r"\s+", "", m.group(3))
-        target = m.group(5)
+        jump = op in ("call", "rcall", "jmp", "rjmp") and m.group(5)
+        target = resolve(m.group(4), m.group(5)) if jump else None
         prologue = prologue and _in_prologue(op, args, target) and not sp_set
         if op == "push":
             level += 1
@@ -78,12 +103,18 @@ def parse(disassembly: str) -> dict[str, Function]:
         elif op == "out" and args.startswith(_SPL + ","):
             level += _sp_change(recent)
         elif op in ("call", "rcall") and target:
-            cur.calls.append((target.split("+")[0], 2 + level))
+            if target[1]:
+                raise SystemExit(f"{cur.name} calls into {target[0]}+0x{target[1]:x}: no bound")
+            cur.calls.append((target[0], 2 + level))
         elif op in ("jmp", "rjmp") and target:
-            name, _, off = target.partition("+")
+            name, off = target
             if name == _SAVES:
-                level += _prologue_saves(recent, int(off, 16) if off else 0)
-            elif name != cur.name and not off:
+                level += _prologue_saves(recent, off)
+            elif name == cur.name or name == "__epilogue_restores__":
+                pass  # a branch, or the shared epilogue (it returns)
+            elif off:
+                raise SystemExit(f"{cur.name} jumps into {name}+0x{off:x}: no bound")
+            else:
                 cur.calls.append((name, level))  # a tail jump into another function
         elif op in ("icall", "eicall", "ijmp", "eijmp"):
             cur.indirect = True
@@ -91,7 +122,9 @@ def parse(disassembly: str) -> dict[str, Function]:
             cur.sei = True
         if prologue:
             base = level
-            sp_set = (op == "out" and args.startswith(_SPL + ",")) or (op == "jmp" and target is not None)
+            sp_set = (op == "out" and args.startswith(_SPL + ",")) or (
+                op in ("jmp", "rjmp") and target is not None
+            )
         # Pops of an epilogue cannot free the frame for the code after its ret: other paths of
         # the function still run inside the whole frame, so the level never drops below it.
         level = max(level, base)
@@ -100,7 +133,7 @@ def parse(disassembly: str) -> dict[str, Function]:
     return funcs
 
 
-def _in_prologue(op: str, args: str, target: str | None) -> bool:
+def _in_prologue(op: str, args: str, target: tuple[str, int] | None) -> bool:
     """Still in a function's prologue (saving registers, setting up the frame)."""
     if op in ("push", "cli", "ldi") or (op == "eor" and args == "r1,r1"):
         return True
@@ -110,7 +143,8 @@ def _in_prologue(op: str, args: str, target: str | None) -> bool:
         return True
     if op in ("sbiw", "subi", "sbci") and args.split(",")[0] in ("r28", "r29"):
         return True
-    return op == "jmp" and bool(target) and target.startswith(_SAVES)
+    # the helper is reached by jmp or, when it lies near enough, rjmp
+    return op in ("jmp", "rjmp") and target is not None and target[0] == _SAVES
 
 
 def _sp_change(recent: list[tuple[str, str]]) -> int:

@@ -113,3 +113,49 @@ def test_an_indirect_call_cannot_be_bounded() -> None:
     funcs = avr_stack.parse(_fn(0x100, "main", "icall", "ret"))
     with pytest.raises(SystemExit, match="through a pointer"):
         avr_stack.depth(funcs, "main")
+
+
+def test_a_prologue_reached_by_rjmp_keeps_its_frame_for_later_paths() -> None:
+    # avr-gcc reaches __prologue_saves__ by rjmp when it lies near: still the prologue, so pops on
+    # a path after the ret cannot take the level below the 4 locals + 13 saved registers.
+    near = _fn(
+        0x340,
+        "near",
+        "ldi\tr26, 0x04\t; 4",
+        "ldi\tr27, 0x00\t; 0",
+        "rjmp\t.-0x40\t; 0x30a <__prologue_saves__+0xa>",
+        "ret",
+        "pop\tr29",
+        "pop\tr28",
+        "call\t0x200\t; 0x200 <leaf>",
+        "ret",
+    )
+    funcs = avr_stack.parse(SAVES + LEAF + near)
+    assert funcs["near"].frame == 4 + 13
+    assert funcs["near"].calls == [("leaf", 2 + 17)]
+
+
+def test_targets_are_taken_by_address_not_by_the_printed_name() -> None:
+    # objdump names a target after the nearest symbol below it, which may be an absolute one
+    # (__stack = 0x8ff): the tail jump to leaf's start is a call of leaf; a branch inside this
+    # function printed the same way is not a call.
+    f = _fn(
+        0x100,
+        "f",
+        "push\tr28",
+        "rjmp\t.+4\t; 0x106 <__stack+0x1>",
+        "pop\tr28",
+        "rjmp\t.+0xfa\t; 0x200 <__stack+0xfb>",
+    )
+    funcs = avr_stack.parse(f + LEAF)
+    assert funcs["f"].calls == [("leaf", 1)]
+    assert avr_stack.depth(funcs, "f")[0] == 1 + 3
+
+
+def test_a_call_or_jump_into_the_middle_of_a_function_cannot_be_bounded() -> None:
+    into = _fn(0x100, "main", "call\t0x202\t; 0x202 <leaf+0x2>", "ret")
+    with pytest.raises(SystemExit, match=r"calls into leaf\+0x2"):
+        avr_stack.parse(into + LEAF)
+    jump = _fn(0x100, "main", "push\tr2", "jmp\t0x204\t; 0x204 <leaf+0x4>")
+    with pytest.raises(SystemExit, match=r"jumps into leaf\+0x4"):
+        avr_stack.parse(jump + LEAF)
