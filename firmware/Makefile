@@ -47,10 +47,10 @@ TEST_HDR := $(wildcard tests/*.h)
 # Optiboot's 0.5 KB and slack), static RAM (.data + .bss) <= RAM_BUDGET of the 2,048 B; the stack
 # peak is measured in simavr by tests/firmware/test_budgets.py, and bounded by `make stack`: the
 # deepest call path from main plus the interrupts that can land on it (>= 128 B must stay free).
-# The recursions the bound allows, each as deep as the source makes it: an Indirect Address names a
-# direct field only (dxl_table.c refuses Indirect Data), so one indirect read or write recurses once.
-STACK_UNROLL := --unroll field_get_i=2 --unroll dxl_reader_next=2 --unroll check=2 \
-	--unroll dxl_table_write_hint=2 --unroll indirect_runs=1
+# The recursions the bound allows, each as deep as the source makes it: Indirect Data k reads the
+# field its Indirect Address names, a direct one (dxl_table.c refuses others), so one indirect
+# read recurses once. An indirect write does not recurse (indirect_runs writes direct fields).
+STACK_UNROLL := --unroll field_get_i=2 --unroll dxl_reader_next=2
 STACK_ARGS ?=
 AVR_OPTS ?=
 FLASH_BUDGET ?= 31744

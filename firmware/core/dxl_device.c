@@ -307,33 +307,42 @@ DXL_NOINLINE static void do_targets(dxl_dev_t *d, uint8_t inst, uint8_t id, cons
     }
 }
 
-static void do_sync_write(dxl_dev_t *d, const uint8_t *prm, uint16_t n)
+/* A Sync Write of one whole RAM field (dxl_table_prepare): the hot path of every control cycle
+ * (Goal Position, Torque Enable, profiles, 12 times), the field looked up once. A 12-channel
+ * write must be done well before the next packet fills the receive ring (64 bytes = 640 us at
+ * 1 Mbps). Out of line, like do_sync_write: its lookup is not on the stack under the general
+ * path's deeper one. Returns 0 (nothing done) where the general path is needed. */
+DXL_NOINLINE static int sync_write_prepared(dxl_dev_t *d, const uint8_t *prm, uint16_t n)
+{
+    uint16_t len = u16(prm + 2), k;
+    dxl_prep_t prep;
+    if (!dxl_table_prepare(u16(prm), len, &prep))
+        return 0;
+    for (k = 4; (uint32_t)k + 1u + len <= n; k = (uint16_t)(k + 1u + len)) {
+        int ch = dxl_dev_find(d, prm[k]);
+        if (ch >= 0)
+            (void)dxl_table_write_prepared(d, (uint8_t)ch, &prep, prm + k + 1);
+    }
+    return 1;
+}
+
+DXL_NOINLINE static void do_sync_write(dxl_dev_t *d, const uint8_t *prm, uint16_t n)
 {
     uint16_t addr, len, k;
     uint8_t hint = 0xFF;
-    dxl_prep_t prep = {0, 0, 0, 0, 0, 0, 0, 0};
-    int fast;
-    if (n < 4)
+    if (n < 4 || sync_write_prepared(d, prm, n))
         return;
     addr = u16(prm);
     len = u16(prm + 2);
-    /* The hot path of every control cycle (Goal Position, Torque Enable, profiles, 12 times):
-     * one RAM field, looked up once. A 12-channel write must be done well before the next packet
-     * fills the receive ring (64 bytes = 640 us at 1 Mbps). */
-    fast = dxl_table_prepare(addr, len, &prep);
     for (k = 4; (uint32_t)k + 1u + len <= n; k = (uint16_t)(k + 1u + len)) {
         int ch = dxl_dev_find(d, prm[k]);
-        if (ch < 0)
-            continue;
-        if (fast)
-            (void)dxl_table_write_prepared(d, (uint8_t)ch, &prep, prm + k + 1);
-        else
+        if (ch >= 0)
             (void)dxl_table_write_hint(d, (uint8_t)ch, addr, prm + k + 1, len, &hint);
     }
 }
 
 #if DXL_EXTRA_INSTRUCTIONS
-static void do_bulk_write(dxl_dev_t *d, const uint8_t *prm, uint16_t n)
+DXL_NOINLINE static void do_bulk_write(dxl_dev_t *d, const uint8_t *prm, uint16_t n)
 {
     uint16_t k = 0;
     while ((uint32_t)k + 5u <= n) {
@@ -348,7 +357,7 @@ static void do_bulk_write(dxl_dev_t *d, const uint8_t *prm, uint16_t n)
 }
 #endif
 
-static void do_sync_read(dxl_dev_t *d, uint8_t inst, const uint8_t *prm, uint16_t n)
+DXL_NOINLINE static void do_sync_read(dxl_dev_t *d, uint8_t inst, const uint8_t *prm, uint16_t n)
 {
     uint16_t addr, len, k, absorb = 0;
     uint8_t peer = 0xFF;
@@ -364,7 +373,7 @@ static void do_sync_read(dxl_dev_t *d, uint8_t inst, const uint8_t *prm, uint16_
     plan_end(d);
 }
 
-static void do_bulk_read(dxl_dev_t *d, uint8_t inst, const uint8_t *prm, uint16_t n)
+DXL_NOINLINE static void do_bulk_read(dxl_dev_t *d, uint8_t inst, const uint8_t *prm, uint16_t n)
 {
     uint16_t k, absorb = 0;
     uint8_t peer = 0xFF;
@@ -378,24 +387,28 @@ static void do_bulk_read(dxl_dev_t *d, uint8_t inst, const uint8_t *prm, uint16_
     plan_end(d);
 }
 
+/* Broadcast PING: every channel answers, in ID order, back to back (a slow walk over all IDs,
+ * but a rare packet; other boards' IDs are unknown here, so nobody is waited for). */
+DXL_NOINLINE static void do_broadcast_ping(dxl_dev_t *d, uint8_t inst)
+{
+    uint8_t peer, i = 0;
+    uint16_t absorb = 0;
+    plan_begin(d, DXL_PLAN_READS, inst);
+    do {
+        peer = 0xFF;
+        plan_add(d, i, 0, 0, &peer, &absorb);
+    } while (++i <= DXL_MAX_ID);
+    plan_end(d);
+}
+
 /* A broadcast instruction (no status, or one per listed ID): out of line, so the unicast path
- * below, which every reply waits for, stays small (few registers to save). */
+ * below, which every reply waits for, stays small (few registers to save). Each instruction's
+ * work is out of line too (a jump from here): the locals of one are not on the stack under
+ * another's deeper path (`make stack`). */
 DXL_NOINLINE static void dispatch_broadcast(dxl_dev_t *d, uint8_t inst, const uint8_t *prm, uint16_t n)
 {
     switch (inst) {
-    case DXL_INST_PING: {
-        /* Every channel answers, in ID order, back to back (a slow walk over all IDs, but a rare
-         * packet; other boards' IDs are unknown here, so nobody is waited for). */
-        uint8_t peer, i = 0;
-        uint16_t absorb = 0;
-        plan_begin(d, DXL_PLAN_READS, inst);
-        do {
-            peer = 0xFF;
-            plan_add(d, i, 0, 0, &peer, &absorb);
-        } while (++i <= DXL_MAX_ID);
-        plan_end(d);
-        return;
-    }
+    case DXL_INST_PING: do_broadcast_ping(d, inst); return;
     case DXL_INST_WRITE:
     case DXL_INST_REG_WRITE:
     case DXL_INST_ACTION:

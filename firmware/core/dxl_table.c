@@ -309,17 +309,17 @@ static int32_t decode(const uint8_t *p, uint8_t size, uint8_t is_signed)
     }
 }
 
-/* Limits that a write may change before the goal it also carries. */
+/* Limits that a write may change before the goal it also carries (16 bits, as stored: a smaller
+ * frame for check_direct). */
 typedef struct {
-    int32_t min_pos, max_pos, vel_limit;
+    uint16_t min_pos, max_pos, vel_limit;
 } pending_t;
 
-static dxl_err_t check_value(const dxl_dev_t *d, uint8_t ch, uint8_t i, int32_t v, pending_t *p, int32_t lo,
-                             int32_t hi)
+static dxl_err_t check_value(const dxl_dev_t *d, uint8_t ch, uint8_t i, int32_t v, pending_t *p)
 {
     const dxl_chan_t *c = &d->ch[ch];
     uint8_t k, addr = f_addr(i);
-    if (v < lo || v > hi)
+    if (v < f_min(i) || v > f_max(i))
         return DXL_ERR_DATA_RANGE;
     switch (addr) {
     case DXL_ADDR_ID:
@@ -331,14 +331,14 @@ static dxl_err_t check_value(const dxl_dev_t *d, uint8_t ch, uint8_t i, int32_t 
         if (v & 0x02) /* bit 1 is unused */
             return DXL_ERR_DATA_RANGE;
         break;
-    case DXL_ADDR_VELOCITY_LIMIT: p->vel_limit = v; break;
+    case DXL_ADDR_VELOCITY_LIMIT: p->vel_limit = (uint16_t)v; break;
     default:
         if (addr >= DXL_ADDR_INDIRECT_ADDRESS && v > DXL_ADDR_PRESENT_TEMPERATURE &&
             v != DXL_ADDR_INDIRECT_DATA + (addr - DXL_ADDR_INDIRECT_ADDRESS) / 2)
             return DXL_ERR_DATA_RANGE; /* only the RAM area below 147, or its own data byte */
         break;
-    case DXL_ADDR_MAX_POSITION: p->max_pos = v; break;
-    case DXL_ADDR_MIN_POSITION: p->min_pos = v; break;
+    case DXL_ADDR_MAX_POSITION: p->max_pos = (uint16_t)v; break;
+    case DXL_ADDR_MIN_POSITION: p->min_pos = (uint16_t)v; break;
     case DXL_ADDR_BUS_WATCHDOG:
         if (c->watchdog == 0xFF && v != 0) /* a trip is cleared by writing 0 */
             return DXL_ERR_DATA_RANGE;
@@ -347,45 +347,19 @@ static dxl_err_t check_value(const dxl_dev_t *d, uint8_t ch, uint8_t i, int32_t 
     case DXL_ADDR_GOAL_POSITION:
         if (c->watchdog == 0xFF) /* goals are read-only after a Bus Watchdog trip */
             return DXL_ERR_DATA_RANGE;
-        if (addr == DXL_ADDR_GOAL_VELOCITY ? (v < -p->vel_limit || v > p->vel_limit)
-                                           : (v < p->min_pos || v > p->max_pos))
+        if (addr == DXL_ADDR_GOAL_VELOCITY ? (v < -(int32_t)p->vel_limit || v > (int32_t)p->vel_limit)
+                                           : (v < (int32_t)p->min_pos || v > (int32_t)p->max_pos))
             return DXL_ERR_DATA_LIMIT;
         break;
     }
     return DXL_ERR_NONE;
 }
 
-static dxl_err_t check(const dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len,
-                       uint8_t *first);
-
-/* A write to Indirect Data [addr, addr + len): the bytes go to the addresses their Indirect
- * Addresses name, in runs of consecutive addresses (Goal Position through 4 entries naming
- * 116..119 is one 4-byte write there). Checks every run (apply = 0) or applies them (1). */
-static dxl_err_t indirect_runs(dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len,
-                               int apply)
-{
-    const uint8_t *to = d->ch[ch].ind + (addr - DXL_ADDR_INDIRECT_DATA);
-    uint16_t i = 0, j;
-    while (i < len) {
-        uint8_t hint = NFIELDS;
-        dxl_err_t err;
-        if (to[i] >= DXL_ADDR_INDIRECT_ADDRESS)
-            return DXL_ERR_ACCESS; /* an entry that names nothing (its own byte) */
-        for (j = (uint16_t)(i + 1u); j < len && to[j] == (uint8_t)(to[j - 1u] + 1u); j++)
-            ;
-        err = apply ? dxl_table_write_hint(d, ch, to[i], data + i, (uint16_t)(j - i), &hint)
-                    : check(d, ch, to[i], data + i, (uint16_t)(j - i), &hint);
-        if (err != DXL_ERR_NONE)
-            return err;
-        i = j;
-    }
-    return DXL_ERR_NONE;
-}
-
-/* Check a write; *first is the field it starts at: an input hint (a Sync Write checks the same
- * range on every channel) used if it matches, else looked up and stored. */
-static dxl_err_t check(const dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len,
-                       uint8_t *first)
+/* Check a write to direct fields (below Indirect Data); *first is the field it starts at: an
+ * input hint (a Sync Write checks the same range on every channel) used if it matches, else
+ * looked up and stored. */
+static dxl_err_t check_direct(const dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len,
+                              uint8_t *first)
 {
     pending_t p;
     uint16_t a, end = (uint16_t)(addr + len);
@@ -393,8 +367,6 @@ static dxl_err_t check(const dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint
     uint8_t i = *first;
     if (len == 0 || (uint32_t)addr + len > DXL_TABLE_END)
         return DXL_ERR_ACCESS;
-    if (addr >= DXL_ADDR_INDIRECT_DATA) /* (the check only reads the device) */
-        return indirect_runs((dxl_dev_t *)(uintptr_t)d, ch, addr, data, len, 0);
     if (i >= NFIELDS || f_addr(i) != addr)
         *first = i = field_at((uint8_t)addr);
     p.min_pos = nv->min_position;
@@ -413,13 +385,73 @@ static dxl_err_t check(const dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint
             return DXL_ERR_ACCESS;
         if (a < DXL_EEPROM_END && (d->ch[ch].torque || ((flags & F_BOARD) && any_torque(d))))
             return DXL_ERR_ACCESS;
-        err = check_value(d, ch, i, decode(data + (a - addr), size, flags & F_SIGNED), &p, f_min(i),
-                          f_max(i));
+        err = check_value(d, ch, i, decode(data + (a - addr), size, flags & F_SIGNED), &p);
         if (err != DXL_ERR_NONE)
             return err;
         a = (uint16_t)(a + size);
     }
     return DXL_ERR_NONE;
+}
+
+static void field_set(dxl_dev_t *d, uint8_t ch, uint8_t i, int32_t v);
+
+/* A checked write to direct fields: all or nothing. */
+static dxl_err_t write_direct(dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len,
+                              uint8_t *hint)
+{
+    uint16_t a, end = (uint16_t)(addr + len);
+    uint8_t i;
+    dxl_err_t err = check_direct(d, ch, addr, data, len, hint);
+    if (err != DXL_ERR_NONE)
+        return err;
+    /* Fields are contiguous in the table where a write is valid: walk them from the first. */
+    for (a = addr, i = *hint; a < end; i++) {
+        uint8_t size = f_size(i);
+        field_set(d, ch, i, decode(data + (a - addr), size, f_flags(i) & F_SIGNED));
+        a = (uint16_t)(a + size);
+    }
+    return DXL_ERR_NONE;
+}
+
+/* A write to Indirect Data [addr, addr + len): the bytes go to the addresses their Indirect
+ * Addresses name, in runs of consecutive addresses (Goal Position through 4 entries naming
+ * 116..119 is one 4-byte write there). Checks every run; with apply, then applies them (all or
+ * nothing), each run checked again as it is applied. An Indirect Address names a direct field
+ * only (or its own data byte, which refuses writes: never other Indirect Data), so a run is a
+ * write of direct fields: no recursion, no deeper stack than one direct write. */
+static dxl_err_t indirect_runs(dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len,
+                               int apply)
+{
+    const uint8_t *to = d->ch[ch].ind + (addr - DXL_ADDR_INDIRECT_DATA);
+    uint16_t i, j;
+    int pass;
+    if (len == 0 || (uint32_t)addr + len > DXL_TABLE_END)
+        return DXL_ERR_ACCESS;
+    for (pass = 0; pass <= apply; pass++) {
+        for (i = 0; i < len; i = j) {
+            uint8_t hint = NFIELDS;
+            dxl_err_t err;
+            if (to[i] >= DXL_ADDR_INDIRECT_ADDRESS)
+                return DXL_ERR_ACCESS; /* an entry that names nothing (its own byte) */
+            for (j = (uint16_t)(i + 1u); j < len && to[j] == (uint8_t)(to[j - 1u] + 1u); j++)
+                ;
+            err = pass ? write_direct(d, ch, to[i], data + i, (uint16_t)(j - i), &hint)
+                       : check_direct(d, ch, to[i], data + i, (uint16_t)(j - i), &hint);
+            if (err != DXL_ERR_NONE)
+                return err;
+        }
+    }
+    return DXL_ERR_NONE;
+}
+
+/* Check a write anywhere in the table (*first: as in check_direct; an Indirect Data write leaves
+ * it alone). */
+static dxl_err_t check(const dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len,
+                       uint8_t *first)
+{
+    if (addr >= DXL_ADDR_INDIRECT_DATA) /* (the check only reads the device) */
+        return indirect_runs((dxl_dev_t *)(uintptr_t)d, ch, addr, data, len, 0);
+    return check_direct(d, ch, addr, data, len, first);
 }
 
 /* Apply one checked field (index i), with its side effects. */
@@ -484,21 +516,9 @@ dxl_err_t dxl_table_write(dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t
 dxl_err_t dxl_table_write_hint(dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len,
                                uint8_t *hint)
 {
-    uint16_t a, end = (uint16_t)(addr + len);
-    uint8_t i;
-    dxl_err_t err = check(d, ch, addr, data, len, hint);
-    i = *hint;
-    if (err != DXL_ERR_NONE)
-        return err;
-    if (addr >= DXL_ADDR_INDIRECT_DATA)
-        return indirect_runs(d, ch, addr, data, len, 1);
-    /* Fields are contiguous in the table where a write is valid: walk them from the first. */
-    for (a = addr; a < end; i++) {
-        uint8_t size = f_size(i);
-        field_set(d, ch, i, decode(data + (a - addr), size, f_flags(i) & F_SIGNED));
-        a = (uint16_t)(a + size);
-    }
-    return DXL_ERR_NONE;
+    if (addr < DXL_ADDR_INDIRECT_DATA)
+        return write_direct(d, ch, addr, data, len, hint);
+    return indirect_runs(d, ch, addr, data, len, 1);
 }
 
 int dxl_table_prepare(uint16_t addr, uint16_t len, dxl_prep_t *p)

@@ -546,3 +546,60 @@ void test_dev_indirect_address(void)
     CHECK_EQ(data[168], 224);
     CHECK_EQ(data[239], 0);
 }
+
+/* Writes through Indirect Data take every path to the fields they name (WRITE, SYNC_WRITE's
+ * general path, BULK_WRITE), each all or nothing across its runs: a later run's error leaves
+ * the earlier runs unapplied. */
+void test_dev_indirect_write_all_or_nothing(void)
+{
+    static const uint8_t to[5] = {116, 117, 118, 119, 65}; /* Goal Position, then LED */
+    uint8_t prm[32], data[8];
+    size_t n = 0;
+    uint8_t id;
+    int k;
+    bench_init(&B, 2);
+    for (id = 1; id <= 2; id++)
+        for (k = 0; k < 5; k++) {
+            uint8_t w[4] = {(uint8_t)(168 + 2 * k), 0, to[k], 0};
+            ask(id, DXL_INST_WRITE, w, 4);
+            CHECK_EQ(one_status(data, &n), DXL_ERR_NONE);
+        }
+    CHECK_EQ(dxl_table_get(&B.dev, 0, 116, NULL), 2048);
+    /* WRITE: goal 3000 is fine, LED 2 is not (0..1): nothing changes */
+    prm[0] = 224; prm[1] = 0; prm[2] = 0xB8; prm[3] = 0x0B; prm[4] = 0; prm[5] = 0; prm[6] = 2;
+    ask(1, DXL_INST_WRITE, prm, 7);
+    CHECK_EQ(one_status(data, &n), DXL_ERR_DATA_RANGE);
+    CHECK_EQ(dxl_table_get(&B.dev, 0, 116, NULL), 2048);
+    CHECK_EQ(dxl_table_get(&B.dev, 0, 65, NULL), 0);
+    /* SYNC_WRITE of 5 bytes at 224: ID 1 goal 1500 + LED 1, ID 2 goal 2500 + LED 1 */
+    {
+        uint8_t sw[] = {224, 0, 5, 0, 1, 0xDC, 0x05, 0, 0, 1, 2, 0xC4, 0x09, 0, 0, 1};
+        CHECK_EQ(ask(DXL_BROADCAST_ID, DXL_INST_SYNC_WRITE, sw, sizeof(sw)), 0);
+        CHECK_EQ(dxl_table_get(&B.dev, 0, 116, NULL), 1500);
+        CHECK_EQ(dxl_table_get(&B.dev, 0, 65, NULL), 1);
+        CHECK_EQ(dxl_table_get(&B.dev, 1, 116, NULL), 2500);
+        CHECK_EQ(dxl_table_get(&B.dev, 1, 65, NULL), 1);
+        /* ID 1 goal 1000 + LED 0 applies; ID 2's goal 3500 with LED 5 does not */
+        sw[5] = 0xE8; sw[6] = 0x03; sw[9] = 0;
+        sw[11] = 0xAC; sw[12] = 0x0D; sw[15] = 5;
+        CHECK_EQ(ask(DXL_BROADCAST_ID, DXL_INST_SYNC_WRITE, sw, sizeof(sw)), 0);
+        CHECK_EQ(dxl_table_get(&B.dev, 0, 116, NULL), 1000);
+        CHECK_EQ(dxl_table_get(&B.dev, 0, 65, NULL), 0);
+        CHECK_EQ(dxl_table_get(&B.dev, 1, 116, NULL), 2500);
+        CHECK_EQ(dxl_table_get(&B.dev, 1, 65, NULL), 1);
+    }
+    /* BULK_WRITE: ID 1 goal 1800 + LED 1 (5 bytes at 224), ID 2 goal 2600 alone (4 bytes) */
+    {
+        uint8_t bw[] = {1, 224, 0, 5, 0, 0x08, 0x07, 0, 0, 1, 2, 224, 0, 4, 0, 0x28, 0x0A, 0, 0};
+        CHECK_EQ(ask(DXL_BROADCAST_ID, DXL_INST_BULK_WRITE, bw, sizeof(bw)), 0);
+        CHECK_EQ(dxl_table_get(&B.dev, 0, 116, NULL), 1800);
+        CHECK_EQ(dxl_table_get(&B.dev, 0, 65, NULL), 1);
+        CHECK_EQ(dxl_table_get(&B.dev, 1, 116, NULL), 2600);
+        CHECK_EQ(dxl_table_get(&B.dev, 1, 65, NULL), 1);
+    }
+    /* A check alone (REG_WRITE) refuses the same bad run and stages nothing */
+    prm[6] = 2;
+    ask(1, DXL_INST_REG_WRITE, prm, 7);
+    CHECK_EQ(one_status(data, &n), DXL_ERR_DATA_RANGE);
+    CHECK_EQ(B.dev.ch[0].reg_len, 0);
+}

@@ -75,6 +75,7 @@ int main(int argc, char **argv)
     TEST(test_dev_mid_packet_host_stop);
     TEST(test_dev_random_bytes_never_wedge);
     TEST(test_dev_indirect_address);
+    TEST(test_dev_indirect_write_all_or_nothing);
     g_check.test = "golden";
     for (k = 1; k < argc; k++)
         golden_run(argv[k]);

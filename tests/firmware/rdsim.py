@@ -7,6 +7,7 @@ ended by its PID (``quit`` first, then SIGKILL), never by name.
 
 from __future__ import annotations
 
+import json
 import os
 import selectors
 import shutil
@@ -16,6 +17,7 @@ import time
 import uuid
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 REPO = Path(__file__).resolve().parents[2]
 FIRMWARE = REPO / "firmware"
@@ -44,6 +46,19 @@ def build(*targets: str) -> None:
     """``make -C firmware`` the given build outputs (default: the ELF and the harness)."""
     names = targets or ("build/rdpwm12.elf", "build/rdsim")
     subprocess.run(["make", "-s", "-C", str(FIRMWARE), *names], check=True, capture_output=True, text=True)
+
+
+def worst_case_stack() -> dict[str, Any]:
+    """``make -C firmware stack`` (``tools/avr_stack.py``): the worst-case stack bound from the
+    disassembly, its deepest path from main and the interrupts that can nest on it."""
+    out = subprocess.run(
+        ["make", "-s", "-C", str(FIRMWARE), "stack", "STACK_ARGS=--json"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    res: dict[str, Any] = json.loads(out.strip().splitlines()[-1])
+    return res
 
 
 def pulse_us(tick: int, at0: int = -500, at4095: int = 3499) -> float:

@@ -5,14 +5,13 @@ workload of every instruction with the longest replies stays within that worst c
 
 from __future__ import annotations
 
-import json
 import subprocess
 from collections.abc import Callable
 from typing import Any
 
 import pytest
 
-from tests.firmware.rdsim import CHANNELS, ELF, Rdsim
+from tests.firmware.rdsim import CHANNELS, ELF, Rdsim, worst_case_stack
 from tests.sdk_slack import add_timeout_slack
 
 sdk = pytest.importorskip("dynamixel_sdk")
@@ -65,6 +64,16 @@ def _workload(port: Any, ph: Any) -> None:
         addr = (116 + k) if k < 4 else 132 + k - 4
         assert ph.write2ByteTxRx(port, 1, 168 + 2 * k, addr)[0] == s.COMM_SUCCESS
     assert ph.readTxRx(port, 1, 224, 10)[1] == s.COMM_SUCCESS
+    # the deepest path of the bound: a Sync Write and a Bulk Write to Indirect Data (ID 1's names
+    # Goal Position; the other IDs' name their own bytes and refuse it, silently)
+    swi = s.GroupSyncWrite(port, ph, 224, 4)
+    for dxl_id in ids:
+        swi.addParam(dxl_id, [0x00, 0x08, 0, 0])
+    assert swi.txPacket() == s.COMM_SUCCESS
+    bwi = s.GroupBulkWrite(port, ph)
+    bwi.addParam(1, 224, 4, [0x10, 0x08, 0, 0])
+    assert bwi.txPacket() == s.COMM_SUCCESS
+    assert ph.read4ByteTxRx(port, 1, 116)[:2] == (0x810, s.COMM_SUCCESS)
     sr = s.GroupSyncRead(port, ph, 64, 83)
     fsr = s.GroupSyncRead(port, ph, 126, 21)
     br = s.GroupBulkRead(port, ph)
@@ -97,18 +106,6 @@ def _workload(port: Any, ph: Any) -> None:
     assert ph.factoryReset(port, 5, 0x02)[0] == s.COMM_SUCCESS
 
 
-def _worst_case() -> dict[str, Any]:
-    """``make -C firmware stack``: the worst-case stack depth from the disassembly."""
-    out = subprocess.run(
-        ["make", "-s", "-C", str(ELF.parents[1]), "stack", "STACK_ARGS=--json"],
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout
-    res: dict[str, Any] = json.loads(out.strip().splitlines()[-1])
-    return res
-
-
 def test_measured_stack_peak_is_within_the_worst_case(make_sim: Callable[..., Rdsim]) -> None:
     """The stack's deepest reach in simavr after the workload is a sample (it depends on where the
     interrupts happened to land: 184-191 B seen); `make stack` gives the bound. A peak above the
@@ -123,26 +120,15 @@ def test_measured_stack_peak_is_within_the_worst_case(make_sim: Callable[..., Rd
         port.closePort()
     reply = sim.cmd(f"stack {_bss_end()}")
     peak = int(reply.split("peak=")[1].split()[0])
-    worst = _worst_case()
+    worst = worst_case_stack()
     assert peak > 40, reply  # the measurement saw the stack at all
     print(f"static RAM {ram} B, stack peak {peak} B measured, {worst['bound']} B worst case")
     assert peak <= worst["bound"], (peak, worst)
 
 
-#: `make stack`, 2026-12-20: 324 B (main 280 B on the path of a Sync/Bulk Write to Indirect Data,
-#: plus 44 B of interrupts: both servo-timer ISRs re-enable interrupts, so they can nest under the
-#: UART's) against the 317 B that 1,731 B of static RAM leaves: the measured 184-191 B never met
-#: that path with nested interrupts. A firmware defect to fix, reported, not hidden.
-WORST_CASE_OVER = pytest.mark.xfail(
-    strict=True,
-    reason="worst-case stack 324 B leaves -7 B of the 2,048 B RAM (static 1,731 B), goal >= 128 B free",
-)
-
-
-@WORST_CASE_OVER
 def test_worst_case_stack_leaves_spare() -> None:
     _flash, ram = _sizes()
-    worst = _worst_case()
+    worst = worst_case_stack()
     spare = RAM_SIZE - ram - worst["bound"]
     assert spare >= STACK_SPARE, (
         f"worst-case stack {worst['bound']} B leaves {spare} B of RAM (static {ram} B): {worst}"

@@ -105,9 +105,13 @@ static int receive(board_t *b)
     }
 }
 
-int main(void)
+/* The main loop's other parts, each out of line. main's own frame lies under every path (it
+ * never returns), and the deepest one is a packet's dispatch from receive(), inlined here so that
+ * a reply due when a packet ends loses no time to a call; the parts below would spill registers
+ * into main's frame if they were inlined too (`make stack`: 36 B with transmit(), 12 B without;
+ * it costs a reply 6-8 us, transmit()'s saving of registers). */
+DXL_NOINLINE static void board_init(board_t *b)
 {
-    board_t *b = &board;
     dxl_nv_t *nv = &b->dev.nv;
     int have;
     MCUSR = 0;
@@ -122,6 +126,47 @@ int main(void)
     adc_init(&b->adc);
     b->next_ch = BOARD_CHANNELS;
     set_sleep_mode(SLEEP_MODE_IDLE);
+}
+
+/* The next part of a reply, if one is due and the TX ring has room. */
+DXL_NOINLINE static void transmit(board_t *b, int idle, uint32_t since)
+{
+    dxl_sink_t sink;
+    uart_tx_sink(&sink);
+    if (dxl_dev_tx(&b->dev, servo_timer_now_us(), idle, since, &sink))
+        uart_tx_commit(sink.pos);
+}
+
+/* Everything but the bus: a new baud once the TX queue is empty, the frame's servo work (its
+ * measurements, then one channel per pass, about 40 us each) while the bus is quiet, the
+ * background EEPROM save. */
+DXL_NOINLINE static void service(board_t *b, int bus)
+{
+    uint32_t since;
+    if (!bus && servo_timer_frame())
+        frame_start(b);
+    if ((b->dev.flags & DXL_DEV_BAUD_PENDING) && uart_tx_idle(&since)) {
+        b->dev.flags &= (uint8_t)~DXL_DEV_BAUD_PENDING;
+        uart_set_baud(dxl_dev_baud(&b->dev));
+        set_byte_timeout(b);
+    }
+    /* Between packets and replies: a reply's parts are built pass by pass and must not wait
+     * behind the channels, nor a packet that began to arrive during this pass (bus was worked
+     * out before it). */
+    if (b->next_ch < BOARD_CHANNELS && !bus && !dxl_dev_busy(&b->dev) && !uart_rx_available()) {
+        uint8_t k = b->next_ch++;
+        dxl_dev_frame_channel(&b->dev, k, servo_timer_now_us());
+        servo_timer_set(k, dxl_dev_pulse_q3(&b->dev, k));
+    }
+    (void)nvstore_service(&b->store, &b->dev);
+}
+
+/* OS_main: main never returns, so it saves none of the registers it uses (the caller's are
+ * crt0's: none to keep). */
+__attribute__((OS_main)) int main(void)
+{
+    board_t *b = &board;
+    board_init(b);
     sei();
     for (;;) {
         uint32_t since;
@@ -130,31 +175,12 @@ int main(void)
          * (seen next pass); read here it is not in the way of a reply due when a packet ends. */
         int idle = uart_tx_idle(&since);
         int rx_pending = receive(b);
-        /* The servo work of a frame (measurements, then one channel per pass) waits while a
-         * packet is coming in or a reply is being sent: the bus first. */
+        /* The servo work of a frame waits while a packet is coming in or a reply is being
+         * sent: the bus first. */
         int bus = rx_pending || dxl_dev_busy(&b->dev) || dxl_parser_busy(&b->dev.parser);
-        if (!bus && servo_timer_frame())
-            frame_start(b);
-        if (dxl_dev_busy(&b->dev)) {
-            dxl_sink_t sink;
-            uart_tx_sink(&sink);
-            if (dxl_dev_tx(&b->dev, servo_timer_now_us(), idle, since, &sink))
-                uart_tx_commit(sink.pos);
-        }
-        if ((b->dev.flags & DXL_DEV_BAUD_PENDING) && uart_tx_idle(&since)) {
-            b->dev.flags &= (uint8_t)~DXL_DEV_BAUD_PENDING;
-            uart_set_baud(dxl_dev_baud(&b->dev));
-            set_byte_timeout(b);
-        }
-        /* One channel of the frame per pass (about 40 us each), between packets and replies:
-         * a reply's parts are built pass by pass and must not wait behind them, nor a packet
-         * that began to arrive during this pass (bus was worked out before it). */
-        if (b->next_ch < BOARD_CHANNELS && !bus && !dxl_dev_busy(&b->dev) && !uart_rx_available()) {
-            uint8_t k = b->next_ch++;
-            dxl_dev_frame_channel(&b->dev, k, servo_timer_now_us());
-            servo_timer_set(k, dxl_dev_pulse_q3(&b->dev, k));
-        }
-        (void)nvstore_service(&b->store, &b->dev);
+        if (dxl_dev_busy(&b->dev))
+            transmit(b, idle, since);
+        service(b, bus);
         /* Sleep unless something is due: sei; sleep executes the sleep before any interrupt, so
          * a byte that arrives after the checks still wakes us (datasheet 7.8, SEI). */
         cli();
