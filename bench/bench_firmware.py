@@ -3,8 +3,10 @@ the real AVR ELF in simavr, and the fuzzing record.
 
 Measured:
 1. ``avr-size`` of ``firmware/build/rdpwm12.elf`` (12 channels, every instruction): flash
-   (text + data) against 31 KB, static RAM (data + bss) against 1,750 B, and the stack's deepest
-   reach in simavr (RAM painted at boot, read back after every run below) against 128 B spare;
+   (text + data) against 31 KB, static RAM (data + bss) against 1,750 B, and the stack's worst
+   case (``make -C firmware stack``: the deepest call path and the interrupts that can nest on
+   it, from the disassembly) against 128 B spare, beside its deepest reach measured in simavr
+   (RAM painted at boot, read back after every run below: a sample, never above the bound);
 2. cycle counts of the protocol core on the AVR (``firmware/build/cycles.elf``, Timer1 at F_CPU);
 3. in simavr (``firmware/build/rdsim``, the firmware sleeping when idle, simulated time locked to
    wall time, UART on a pty at 1 Mbps): the 12-channel control loop with the official
@@ -255,7 +257,8 @@ def main() -> None:
         lat100 = ping_latency(sim, 200, 50)
         pul = pulses_idle(sim)
         stack = max(stack, stack_peak(sim))
-    spare = 2048 - size["ram_bytes"] - stack
+    worst = rdsim.worst_case_stack()
+    spare = 2048 - size["ram_bytes"] - worst["bound"]
     fuzz = fuzz_record(args.fuzz_seconds)
 
     hz = statistics.median(r["hz"] for r in sdk_runs)
@@ -266,7 +269,7 @@ def main() -> None:
     ok = {
         "flash": size["flash_bytes"] <= FLASH_GOAL,
         "ram": size["ram_bytes"] <= RAM_GOAL,
-        "stack": spare >= STACK_SPARE_GOAL,
+        "stack": spare >= STACK_SPARE_GOAL and stack <= worst["bound"],
         "rate": hz >= HZ_GOAL and lost == 0,
         "latency": lat0["p99_us"] <= LATENCY_GOAL_US and lat100["p99_us"] <= LATENCY_GOAL_US + 100,
         "fuzz": fuzz.get("findings", 1) == 0 and fuzz.get("executions", 0) >= 10_000_000,
@@ -282,7 +285,7 @@ byte, so wire times are 10 % longer than on a real wire.
 |---|---|---|---|
 | flash (text + data) | ≤ {FLASH_GOAL} B | {size["flash_bytes"]} B | {verdict(ok["flash"])} |
 | static RAM (data + bss) | ≤ {RAM_GOAL} B | {size["ram_bytes"]} B ({2048 - size["ram_bytes"]} B left for the stack) | {verdict(ok["ram"])} |
-| stack peak (simavr, every run below) | ≥ {STACK_SPARE_GOAL} B of RAM spare | {stack} B deep, {spare} B spare | {verdict(ok["stack"])} |
+| stack, worst case (`make -C firmware stack`) | ≥ {STACK_SPARE_GOAL} B of RAM spare | {worst["bound"]} B (main {worst["main"]} B + interrupts {worst["interrupts"]} B), {spare} B spare; {stack} B deepest measured (simavr, every run below) | {verdict(ok["stack"])} |
 | 12-ch Sync Write + Sync Read, dynamixel_sdk, 1 Mbps | ≥ {HZ_GOAL:.0f} Hz, no lost packet | {hz:.0f} Hz (3 × {args.iterations}: {", ".join(f"{r['hz']:.0f}" for r in sdk_runs)}), {lost} lost | {verdict(ok["rate"])} |
 | idle PING reply, RDT 0 | ≤ {LATENCY_GOAL_US:.0f} µs | p50 {lat0["p50_us"]:.1f} µs, p99 {lat0["p99_us"]:.1f} µs, max {lat0["max_us"]:.1f} µs | {verdict(lat0["p99_us"] <= LATENCY_GOAL_US)} |
 | idle PING reply, RDT 100 µs | ≤ {LATENCY_GOAL_US + 100:.0f} µs | p50 {lat100["p50_us"]:.1f} µs, p99 {lat100["p99_us"]:.1f} µs, max {lat100["max_us"]:.1f} µs | {verdict(lat100["p99_us"] <= LATENCY_GOAL_US + 100)} |
@@ -329,7 +332,8 @@ caught up by the packet's end.
     write_section(
         "firmware", "Firmware (RD-PWM12, ATmega328P)", md,
         {"size": size, "cycles": cycles, "sdk_loops": sdk_runs, "sdk_steady": steady, "bus_loop": bus,
-         "rx_overflows": overflows, "stack_peak_bytes": stack, "stack_spare_bytes": spare,
+         "rx_overflows": overflows, "stack_peak_bytes": stack, "stack_worst_case": worst,
+         "stack_spare_bytes": spare,
          "ping_rdt0": lat0, "ping_rdt100": lat100, "pulses_idle": pul, "fuzz": fuzz, "goals_met": ok},
     )  # fmt: skip
     print(md)
