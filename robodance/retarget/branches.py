@@ -44,6 +44,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robodance._types import F64, I64, Bool
+from robodance.retarget.plan import ChainPlan, chain_plan, grid_axes, grid_cells
 from robodance.retarget.posture import Prior
 from robodance.retarget.symmetry import MirrorMap, mirror_map
 from robodance.robot.model import RobotModel
@@ -169,16 +170,7 @@ class Atlas:
 
 def _grid(lower: F64, upper: F64, max_samples: int) -> F64:
     """(N, n) cell centres of a grid over the box, about evenly spaced, at most ``max_samples``."""
-    span = upper - lower
-    step = float(np.prod(span) / max_samples) ** (1.0 / span.size)
-    while True:
-        counts = np.maximum(np.ceil(span / step).astype(int), 2)
-        if int(np.prod(counts)) <= max_samples:
-            break
-        step *= 1.05
-    axes = [lower[i] + (np.arange(c) + 0.5) * span[i] / c for i, c in enumerate(counts)]
-    mesh = np.meshgrid(*axes, indexing="ij")
-    return np.stack([g.ravel() for g in mesh], axis=1)
+    return grid_cells(grid_axes(lower, upper, max_samples))
 
 
 def _build(rm: RobotModel, bones: list[RobotBone], chain: Chain, samples: F64, row_weights: F64,
@@ -337,10 +329,15 @@ class BranchSelector:
         margin: ... the cost of every bone of the chain ``margin`` rad off the dancer's ...
         hold: ... for this long, s. It is also the time between two decisions for a chain.
         chains: :func:`find_chains` of the IK's bones, when the caller has them already.
+        plan: Plan every chain's branches over the whole take
+            (:func:`~robodance.retarget.plan.chain_plan`) and keep its IK on the plan's branch,
+            instead of switching after a tracking loss.
+        speed_margin: Fraction of each joint's ``max_speed`` the plan may use.
     """
 
     def __init__(self, ik: BoneIK, directions: F64, active: Bool, fps: float, *, ratio: float,
-                 margin: float, hold: float, chains: list[Chain] | None = None) -> None:  # fmt: skip
+                 margin: float, hold: float, chains: list[Chain] | None = None, plan: bool = False,
+                 speed_margin: float = 1.0) -> None:  # fmt: skip
         self.ik = ik
         self.ratio = ratio
         self.hold_frames = max(1, round(hold * fps))
@@ -375,6 +372,11 @@ class BranchSelector:
         self.cost_history = np.zeros((directions.shape[0], len(self.chains)))
         self._lost = [0] * len(self.chains)
         self._quiet_until = [0] * len(self.chains)
+        #: Per chain, its branch plan (None: unplanned, switched after a tracking loss).
+        self.plans: list[ChainPlan | None] = [
+            chain_plan(ik, c, directions, active, fps, speed_margin=speed_margin) if plan else None
+            for c in self.chains
+        ]
 
     def _candidates(self, a: Atlas, t: int, exclude: F64 | None, *, depth: bool) -> list[int]:
         k = list(a.chain.bones)
@@ -415,8 +417,37 @@ class BranchSelector:
             r = int(np.argmin(costs[:, ci]))
             self.stats.seeds += r > 0
             out[a.chain.joints] = tries[r][a.chain.joints]
+        planned = [
+            (a.chain.joints, p) for a, p in zip(self.atlases, self.plans, strict=True) if p is not None
+        ]
+        if planned:  # planned chains start on their plan's branch
+            start = out.copy()
+            for _, p in planned:
+                start[p.joints] = p.poses[0]
+            ref = self._refine(start, directions, active, dt, iterations)
+            if ref is not None:
+                for joints, _ in planned:
+                    out[joints] = ref[joints]
         self.ik.reset(out)
         return out
+
+    def _follow_plan(self, t: int, history: F64, dt: float, iterations: int) -> bool:
+        """Restart the IK of every planned chain that has left its plan's branch at frame ``t``
+        from the plan's pose (refined with the speed limit: it stays on that branch); whether
+        ``history[t]`` changed."""
+        start = history[t].copy()
+        off = False
+        for p in self.plans:
+            if p is not None and float(np.max(np.abs(start[p.joints] - p.poses[t]))) > DISTINCT:
+                start[p.joints] = p.poses[t]
+                off = True
+        if not off or not self.ik.clear(start):
+            return False
+        self.ik.reset(start)
+        history[t] = self.ik.step(self.directions[t], self.active_all, dt, iterations)
+        self.stats.switches += 1
+        self.stats.switch_frames.append(t)
+        return True
 
     def after_step(self, t: int, history: F64, dt: float, iterations: int) -> int | None:
         """After the IK solved frame ``t`` (``history[t]``, where the IK is): decide whether a chain
@@ -435,12 +466,13 @@ class BranchSelector:
             not ``hold`` s later.
         """
         u, active = self.directions, self.active_all
+        moved = self._follow_plan(t, history, dt, iterations)
         cur = self.ik.chain_costs(None, u[t], active, self.chains, depth=LOSS_DEPTH)
         self.cost_history[t] = cur
-        resume: int | None = None
+        resume: int | None = t if moved else None
         refined = False  # whether a candidate moved the IK away from history[t]
         for ci, a in enumerate(self.atlases):
-            if t < self._quiet_until[ci]:
+            if t < self._quiet_until[ci] or self.plans[ci] is not None:
                 continue
             lost = cur[ci] > self.ratio * self.best_cost[ci][t] + self.margins[ci]
             self._lost[ci] = self._lost[ci] + 1 if lost else 0

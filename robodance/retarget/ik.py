@@ -173,6 +173,68 @@ def _bone_task_class() -> type:
     return BoneVectorTask
 
 
+#: A dancer bone this long in the image (share of its length) or longer counts fully in the
+#: bone angle task; a shorter one (seen end-on, its direction in the image ill-defined) less.
+SEEN_LENGTH = 0.3
+
+
+def _angle_task_class() -> type:
+    """:class:`BoneAngleTask`, defined lazily so that importing this module needs no mink."""
+    import mink
+    import mujoco
+
+    class BoneAngleTask(mink.Task):
+        """All bones in one mink task: error ``L·w·s·wrap(α(q) − α*)`` per bone, where ``α`` is
+        the angle of the bone (child minus live parent site) in the front view's (y, z) plane,
+        ``α*`` the dancer's, and ``s`` how long the dancer's bone is in the image
+        (``|u_yz| / SEEN_LENGTH``, at most 1). What the accuracy metric measures, in metres
+        at the bone's tip: on a robot that cannot turn its bones along the dancer's in 3-D (a
+        desk arm's bones stay in one vertical plane), the image-plane rows of
+        :class:`BoneVectorTask` trade a bone's angle for its foreshortened length, and this
+        task does not."""
+
+        def __init__(self, model: mujoco.MjModel, bones: list[RobotBone]) -> None:
+            self.bones = bones
+            self.scale = np.array([b.length * b.weight for b in bones])
+            super().__init__(cost=np.ones(len(bones)), gain=1.0, lm_damping=0.0)
+            self.parent = np.array([b.parent_site for b in bones], dtype=np.int64)
+            self.child = np.array([b.child_site for b in bones], dtype=np.int64)
+            self.want = np.zeros(len(bones))
+            self.seen = np.zeros(len(bones))
+            self._jac = np.zeros((3, model.nv))
+
+        def set_directions(self, directions: F64, active: npt.NDArray[np.bool_]) -> None:
+            """(B_all, 3) unit directions of all lifted bones and (B_all,) evidence flags."""
+            u = directions[[b.index for b in self.bones]]
+            self.want = np.arctan2(u[:, 2], u[:, 1])
+            seen = np.clip(np.hypot(u[:, 1], u[:, 2]) / SEEN_LENGTH, 0.0, 1.0)
+            self.seen = seen * active[[b.index for b in self.bones]]
+
+        def _vectors(self, configuration: Any) -> F64:
+            x = configuration.data.site_xpos
+            return np.asarray(x[self.child] - x[self.parent], dtype=np.float64)
+
+        def compute_error(self, configuration: Any) -> F64:
+            v = self._vectors(configuration)
+            diff = np.angle(np.exp(1j * (np.arctan2(v[:, 2], v[:, 1]) - self.want)))
+            return np.asarray(self.scale * self.seen * diff, dtype=np.float64)
+
+        def compute_jacobian(self, configuration: Any) -> F64:
+            m, d, jac = configuration.model, configuration.data, self._jac
+            v = self._vectors(configuration)
+            out = np.zeros((len(self.bones), m.nv))
+            for k, (p, c) in enumerate(zip(self.parent, self.child, strict=True)):
+                mujoco.mj_jacSite(m, d, jac, None, int(c))
+                rel = jac.copy()
+                mujoco.mj_jacSite(m, d, jac, None, int(p))
+                rel -= jac
+                r2 = max(v[k, 1] ** 2 + v[k, 2] ** 2, (0.05 * self.bones[k].length) ** 2)
+                out[k] = self.scale[k] * self.seen[k] * (v[k, 1] * rel[2] - v[k, 2] * rel[1]) / r2
+            return out
+
+    return BoneAngleTask
+
+
 def _clearance_limit_class() -> type:
     """:class:`ClearanceLimit`, defined lazily so that importing this module needs no mink."""
     import mink
@@ -254,7 +316,7 @@ class BoneIK:
     def __init__(self, rm: RobotModel, bones: list[RobotBone], *, depth_weight: float, posture_cost: float,
                  collision: bool, min_distance: float = IK_CLEARANCE, damping: float = 1e-6,
                  limit_margin: float = 0.0, limit_cost: float = 0.0, limit_band: float = 0.15,
-                 held: npt.NDArray[np.bool_] | None = None) -> None:  # fmt: skip
+                 held: npt.NDArray[np.bool_] | None = None, image_angles: bool = False) -> None:  # fmt: skip
         import mink
         import mujoco
 
@@ -273,6 +335,11 @@ class BoneIK:
                                     limit_band=limit_band, length=mean_length, held=held)  # fmt: skip
         self.posture = prior_task(m, rm, self.prior_model)
         self.bone_task: Any = _bone_task_class()(m, bones, depth_weight) if bones else None
+        #: The bone angle task (``image_angles``): the image-plane rows of the bone task give way
+        #: to the bones' angles in the image; the depth rows stay.
+        self.angle_task: Any = _angle_task_class()(m, bones) if bones and image_angles else None
+        if self.angle_task is not None and self.bone_task is not None:
+            self.bone_task.base_cost = self.bone_task.base_cost * np.tile([1.0, 0.0, 0.0], len(bones))
         #: (B, 3) the bone task's row weights per bone, ``weight·(w_depth, 1, 1)``.
         self.row_weights = np.array([b.weight * np.array([depth_weight, 1.0, 1.0]) for b in bones]).reshape(
             -1, 3
@@ -283,6 +350,8 @@ class BoneIK:
         self._index = [b.index for b in bones]
         self._scratch = mujoco.MjData(m)
         self.tasks: list[Any] = [self.posture] if self.bone_task is None else [self.bone_task, self.posture]
+        if self.angle_task is not None:
+            self.tasks.append(self.angle_task)
         velocities = {
             m.joint(int(j)).name: float(v) for j, v in zip(rm.joint_ids, cfg.max_speed, strict=True)
         }
@@ -409,6 +478,8 @@ class BoneIK:
 
         if self.bone_task is not None:
             self.bone_task.set_directions(directions, active)
+        if self.angle_task is not None:
+            self.angle_task.set_directions(directions, active)
         span = FIRST_FRAME_TIME if first else dt
         # Small steps: no iteration may move a geom further than the collision look-ahead.
         iterations = max(iterations, math.ceil(span / _MAX_STEP - 1e-9))

@@ -78,6 +78,10 @@ _PATH_FRACTION: Final[float] = 0.5
 _W_NEXT: Final[float] = 1e8
 _W_PATH: Final[float] = 1e6
 _W_BRAKE: Final[float] = 1e6
+#: Weight of a torque bound when the bounds cannot all hold (per N·m).
+_W_TORQUE: Final[float] = 1e6
+#: Rounds of the coupled torque bounds per frame.
+_TORQUE_ROUNDS: Final[int] = 3
 #: QP rounds per frame while the measured path comes too close.
 _SQP_ITERATIONS: Final[int] = 4
 
@@ -167,9 +171,40 @@ class ServoTracker:
             lo, hi, narrowed = self._with_torque(cur, v, a, lo, hi, last=last)
             stats.torque_bound += narrowed
         v_new = np.clip(want, lo, hi)
-        if self.pairs:
-            v_new = self._clear(cur, v_new, want, lo, hi, stats)
+        # The torque with every joint's new acceleration (the coupling the per-joint budget leaves
+        # out) and the clearance, solved together: each round adds the torque bounds of the joints
+        # the last solution took over their budget.
+        rows: list[tuple[F64, float]] = []
+        for k in range(_TORQUE_ROUNDS + 1):
+            new = self._torque_rows(cur, v, v_new) if self.budget is not None else []
+            if k > 0 and not new:
+                break
+            rows += new
+            if self.pairs:
+                v_new = self._clear(cur, np.clip(want, lo, hi), want, lo, hi, stats, rows)
+            elif rows:
+                v_new = self._solve(want, lo, hi, [g for g, _ in rows],
+                                    list(_feasible(np.array([g for g, _ in rows]),
+                                                   np.array([h for _, h in rows]), lo, hi)),
+                                    [_W_TORQUE] * len(rows), stats)  # fmt: skip
+            stats.torque_bound += bool(new)
         return cur + v_new * dt, v_new, (v_new - v) / dt
+
+    def _torque_rows(self, cur: F64, v: F64, v_new: F64) -> list[tuple[F64, float]]:
+        """Bounds ``g·v' ≤ h`` for the joints that leaving ``cur`` at ``v_new`` (arriving at
+        ``v``) takes over their torque budget, all joints accelerating together
+        (:meth:`~robodance.robot.torque.TorqueBudget.coupled`): joint ``j``'s torque is linear in
+        all the speeds, ``s_j·(τ_j + K_j·(v' − v_new)) ≤ available_j``. The per-joint intervals
+        of :meth:`_with_torque` leave out the coupling through the other joints' new
+        accelerations (the WX250s shoulder, its elbow and waist starting at once)."""
+        assert self.budget is not None
+        avail = self.budget.available
+        tau, jac = self.budget.coupled(cur, v, v_new, self.dt)
+        out = []
+        for j in np.flatnonzero(np.abs(tau) > avail * (1.0 + 1e-6)):
+            sgn = float(np.sign(tau[j]))
+            out.append((sgn * jac[j], float(avail[j] - sgn * tau[j] + sgn * jac[j] @ v_new)))
+        return out
 
     def _with_torque(self, cur: F64, v: F64, a: F64, lo: F64, hi: F64, *,
                      last: bool = False) -> tuple[F64, F64, bool]:  # fmt: skip
@@ -216,7 +251,8 @@ class ServoTracker:
         return distance_jacobian(self.rm.model, self.data, [pairs[i] for i in idx], dist[idx], fromto[idx],
                                  self.rm.dof_adr)  # fmt: skip
 
-    def _clear(self, cur: F64, v_new: F64, want: F64, lo: F64, hi: F64, stats: TrackerStats) -> F64:
+    def _clear(self, cur: F64, v_new: F64, want: F64, lo: F64, hi: F64, stats: TrackerStats,
+               torque_rows: list[tuple[F64, float]] | None = None) -> F64:  # fmt: skip
         """The speeds nearest to ``want`` within ``[lo, hi]`` that keep the clearance, now and
         while braking; ``v_new`` when it already does.
 
@@ -235,13 +271,19 @@ class ServoTracker:
           shoulder next to the floor chattered between full acceleration and full braking. Measured because the distance between a capsule and a box is not smooth in the
           joint angles, and prediction misses a hand swinging around a corner; up to
           :data:`_SQP_ITERATIONS` rounds.
+
+        The torque bounds of :meth:`_torque_rows` (``torque_rows``) are part of the QP.
         """
         dt = self.dt
-        g_rows: list[F64] = []
-        h_rows: list[float] = []
-        w_rows: list[float] = []
+        g_rows: list[F64] = [g for g, _ in torque_rows or []]
+        h_rows: list[float] = [h for _, h in torque_rows or []]
+        w_rows: list[float] = [_W_TORQUE] * len(g_rows)
         v = v_new
         changed = False
+        if g_rows:
+            h_rows = list(_feasible(np.array(g_rows), np.array(h_rows), lo, hi))
+            v = self._solve(want, lo, hi, g_rows, h_rows, w_rows, stats)
+            changed = True
         pairs = self._near(cur, DETECTION_DISTANCE)
         if pairs:
             dist, fromto = self._distances(pairs, DETECTION_DISTANCE)
@@ -258,7 +300,7 @@ class ServoTracker:
                 g_rows += list(-rows)
                 h_rows += list(_feasible(-rows, allowed, lo, hi))
                 w_rows += [_W_BRAKE] * len(seen)
-                if np.any(-(rows @ v_new) > allowed + 1e-12):
+                if np.any(-(rows @ v) > allowed + 1e-12):
                     v = self._solve(want, lo, hi, g_rows, h_rows, w_rows, stats)
                     changed = True
         for _ in range(_SQP_ITERATIONS):

@@ -37,7 +37,7 @@ from robodance.errors import ConfigError, FormatError, UsageError
 from robodance.pose.sequence import PoseSequence
 from robodance.progress import progress
 from robodance.retarget.branches import BranchSelector, find_chains
-from robodance.retarget.follow import FOLLOW, MOUNTS, follow_mirror, upright
+from robodance.retarget.follow import FOLLOW, MOUNTS, follow_mirror, robot_arm_side, upright
 from robodance.retarget.head import head_joints
 from robodance.retarget.ik import BoneIK, robot_bones
 from robodance.retarget.lifting import BONES, DEPTH_SOURCES, lift
@@ -78,6 +78,8 @@ DEFAULT_OPTIONS: Final[dict[str, Any]] = {
     "limit_cost": 0.05,  # limit avoidance: a joint at its limit costs like a bone this many rad off
     "limit_band": 0.15,  # rad; limit avoidance acts this close to each limit (at most a quarter of the range)
     "branches": True,  # seed the IK from the best distinct branches and switch after a tracking loss
+    "image_angles": "auto",  # follow the bones' angles in the image (BoneAngleTask): auto (a single arm), on, off
+    "branch_plan": "auto",  # plan each chain's branch over the whole take (robodance.retarget.plan): auto (a single arm), on, off
     "branch_hold": 0.3,  # s; a tracking loss must last this long, and decisions are this far apart
     "head_weight": 0.5,  # weight of the head bone against the arm bones
     "iterations": 2,  # IK iterations per frame
@@ -100,7 +102,13 @@ _TYPES: Final[dict[str, type | tuple[type, ...]]] = {
     )
     for k, v in DEFAULT_OPTIONS.items()
 }
-_CHOICES: Final[dict[str, tuple[str, ...]]] = {"depth": DEPTH_SOURCES, "follow": FOLLOW, "arm_mount": MOUNTS}
+_CHOICES: Final[dict[str, tuple[str, ...]]] = {
+    "depth": DEPTH_SOURCES,
+    "follow": FOLLOW,
+    "arm_mount": MOUNTS,
+    "branch_plan": ("auto", "on", "off"),
+    "image_angles": ("auto", "on", "off"),
+}
 _RANGES: Final[dict[str, tuple[float, float]]] = {
     "confidence": (0.0, 1.0), "max_gap": (0.0, math.inf), "min_cutoff": (0.0, math.inf),
     "beta": (0.0, math.inf), "d_cutoff": (1e-6, math.inf), "depth_weight": (0.0, 10.0),
@@ -189,6 +197,11 @@ def retarget_poses(poses: PoseSequence, robot: RobotConfig, *, source_file: str 
         where=where, depth=opts["depth"],
     )  # fmt: skip
     flipped = upright(str(opts["arm_mount"]), set(rm.sites), where=str(robot.path or robot.name))
+    # A single arm cannot turn its bones along the dancer's in 3-D: it follows their angles in the
+    # image (BoneAngleTask) and plans its branches over the take (robodance.retarget.plan).
+    single_arm = robot_arm_side(set(rm.sites)) is not None
+    plan = opts["branch_plan"] == "on" or (opts["branch_plan"] == "auto" and single_arm)
+    angles = opts["image_angles"] == "on" or (opts["image_angles"] == "auto" and single_arm)
     if flipped:  # an arm standing on its base follows the dancer's arm turned upside down
         lifted = dataclasses.replace(lifted, directions=lifted.directions * np.array([1.0, 1.0, -1.0]))
     # With 3-D points the depth rows are data, not a weak prior.
@@ -200,13 +213,15 @@ def retarget_poses(poses: PoseSequence, robot: RobotConfig, *, source_file: str 
             held[chain.joints] = True
     ik = BoneIK(rm, bones, depth_weight=depth_weight, posture_cost=opts["posture_cost"],
                 collision=opts["collision"], limit_margin=opts["limit_margin"],
-                limit_cost=opts["limit_cost"], limit_band=opts["limit_band"], held=held)  # fmt: skip
+                limit_cost=opts["limit_cost"], limit_band=opts["limit_band"], held=held,
+                image_angles=angles)  # fmt: skip
     dt = 1.0 / poses.fps
     t_count = poses.num_frames
     selector = None
     if opts["branches"] and bones and t_count:
         selector = BranchSelector(ik, lifted.directions, lifted.active, poses.fps, ratio=BRANCH_RATIO,
-                                  margin=BRANCH_MARGIN, hold=opts["branch_hold"], chains=chains)  # fmt: skip
+                                  margin=BRANCH_MARGIN, hold=opts["branch_hold"], chains=chains,
+                                  plan=plan, speed_margin=float(opts["speed_margin"]))  # fmt: skip
     q = np.empty((t_count, robot.num_joints))
     u, active = lifted.directions, lifted.active
     bar = progress(range(t_count), total=t_count, desc=f"retarget {robot.name}", unit="frame")

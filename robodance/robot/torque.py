@@ -15,9 +15,11 @@ its last value, joint ``j``'s torque is affine in its own ``v_out``:
 
 so ``|τ_j| ≤ margin·τ_max,j − f_j`` (``f_j``: the joint's friction loss, taken at its worst) is an
 interval of ``v_out`` (:meth:`TorqueBudget.interval`). One Newton step with the checker's own torque at each end
-(:meth:`TorqueBudget._refine`) takes in the Coriolis change; the coupling through the other
-joints' *new* accelerations is left out, the margin covers it, and the retargeter verifies its
-output with the checker itself.
+(:meth:`TorqueBudget._refine`) takes in the Coriolis change. The coupling through the other
+joints' *new* accelerations (:meth:`TorqueBudget.coupled`: the full mass matrix) is a set of
+linear bounds on all the speeds at once, which the servo tracker adds to its QP where the speeds
+it chose would take a joint over its budget; the retargeter verifies its output with the checker
+itself.
 """
 
 from __future__ import annotations
@@ -77,6 +79,20 @@ class TorqueBudget:
         d.qacc[rm.dof_adr] = a
         mujoco.mj_inverse(m, d)
         return np.asarray(d.qfrc_inverse[rm.dof_adr], dtype=np.float64).copy()
+
+    def coupled(self, q: F64, v_in: F64, v_out: F64, dt: float) -> tuple[F64, F64]:
+        """The torque at frame ``q`` (J,) when every joint leaves it at ``v_out`` (J,) rad/s
+        after arriving at ``v_in``, as the checker computes it (mean speed, acceleration
+        ``(v_out − v_in)/Δt``; without friction loss), and its (J, J) Jacobian in ``v_out``,
+        ``M/Δt + B/2`` with the full mass matrix ``M``: what :meth:`interval` leaves out, the
+        joints' coupling (a shoulder's torque when the elbow and waist start at once)."""
+        import mujoco
+
+        tau = self.torque(q, 0.5 * (v_in + v_out), (v_out - v_in) / dt)
+        mujoco.mj_fullM(self.model, self.data, self._full_m)
+        dof = self.rm.dof_adr
+        jac = self._full_m[np.ix_(dof, dof)] / dt + np.diag(0.5 * self.damping)
+        return tau, jac
 
     def interval(self, q: F64, v_in: F64, a_prev: F64, dt: float) -> tuple[F64, F64]:
         """``(lo, hi)`` (J,) rad/s: outgoing segment speeds at frame ``q`` within the budget.

@@ -91,23 +91,21 @@ def _arm_error(name: str, motion: str = "calibrated", **options: object) -> floa
     return float(np.median(np.concatenate([e["r_upper_arm"], e["r_forearm"]])))
 
 
-NOT_MET = pytest.mark.xfail(
-    strict=True,
-    reason="issue 11 item 5 goal (median <= 5 deg) not met on the SO-ARM100: 18.6 deg upright, 19.1 hanging, "
-    "although the arm can reach it (best reachable pose, 6 deg grid, clear of collisions and the table: 1.8 deg "
-    "upright); the retargeter's IK stays on a branch its one-way elbow and +-110 deg base cannot follow",
-)
-
-
-@pytest.mark.parametrize(
-    "name",
-    [pytest.param(n, marks=NOT_MET) if robot_id(n) == "trs_so_arm100" else n for n in ARMS],
-    ids=robot_id,
-)
+@pytest.mark.parametrize("name", ARMS, ids=robot_id)
 def test_a_corpus_dance_on_an_arm_meets_the_goal(name: str) -> None:
     """Goal of issue 11 item 5, on corpus (the Kinect takes are in bench/results/robots.md):
     median error <= 5 deg between the dancer's and the arm's upper arm and forearm."""
     assert _arm_error(name) <= 5.0
+
+
+def test_the_branch_plan_is_what_makes_the_so_arm100_follow() -> None:
+    """The SO-ARM100's elbow bends one way and its base turns +-110 deg: a forearm bending the other
+    way in the image needs the other branch (base to the other side, shoulder past vertical). Warm
+    started frame to frame the IK stays on its first branch (measured 4.9 deg before the servo
+    tracker, 25 deg after it, with image angles; 18.6 deg with neither); the plan over the take
+    (robodance.retarget.plan) moves it in time (2.7-2.9 deg)."""
+    so_arm = next(n for n in ARMS if robot_id(n) == "trs_so_arm100")
+    assert _arm_error(so_arm) <= 5.0 < _arm_error(so_arm, branch_plan="off")
 
 
 def test_upright_is_what_makes_a_desk_arm_follow() -> None:

@@ -64,29 +64,19 @@ def _min_distance(rm: RobotModel, qs: np.ndarray) -> float:
     return best
 
 
-#: The calibrated corpus (issue 19) dances take 0 of seed 0 with longer moves and other timing;
-#: on the WX250s the servo tracker's torque budget then lets the shoulder reach 8.3-9.1 N·m at
-#: 2 frames (limit 8.2): where the budget's interval and the kinematic one do not meet, the
-#: tracker falls back to the kinematic speed. A retargeting limit, reported, not hidden.
-TORQUE_GAP = pytest.mark.xfail(
-    strict=True,
-    reason="servo tracker exceeds the WX250s shoulder torque (up to 9.1 vs 8.2 N·m) on the calibrated corpus take",
-)
-
-
 @pytest.mark.parametrize(
     "motion",
     ["calibrated", "hand_tuned"],
 )
 def test_a_retargeted_corpus_dance_passes_every_check(
-    robot: tuple[RobotConfig, RobotModel], motion: str, request: pytest.FixtureRequest
+    robot: tuple[RobotConfig, RobotModel], motion: str
 ) -> None:
     # 24 s of corpus; before the servo tracker this take hit the torso and the torque limit on
     # robodancer (12 violations) and the torso on marionette (bench/results/feasibility.md).
     # Both the calibrated corpus (the default) and the hand-tuned one (generator 1) are checked.
+    # The WX250s shoulder went over its torque at 2 frames of the calibrated take until the servo
+    # tracker bounded the torque with all joints accelerating together (the coupling).
     cfg, rm = robot
-    if motion == "calibrated" and cfg.name == "trossen_wx250s":
-        request.applymarker(TORQUE_GAP)
     (poses,) = synthesize(0.4, 0, motion=motion)
     chor = retarget_poses(poses, cfg, model=rm)
     report = check_feasibility(chor, cfg)
