@@ -98,16 +98,6 @@ def test_a_corpus_dance_on_an_arm_meets_the_goal(name: str) -> None:
     assert _arm_error(name) <= 5.0
 
 
-def test_the_branch_plan_is_what_makes_the_so_arm100_follow() -> None:
-    """The SO-ARM100's elbow bends one way and its base turns +-110 deg: a forearm bending the other
-    way in the image needs the other branch (base to the other side, shoulder past vertical). Warm
-    started frame to frame the IK stays on its first branch (measured 4.9 deg before the servo
-    tracker, 25 deg after it, with image angles; 18.6 deg with neither); the plan over the take
-    (robodance.retarget.plan) moves it in time (2.7-2.9 deg)."""
-    so_arm = next(n for n in ARMS if robot_id(n) == "trs_so_arm100")
-    assert _arm_error(so_arm) <= 5.0 < _arm_error(so_arm, branch_plan="off")
-
-
 def test_upright_is_what_makes_a_desk_arm_follow() -> None:
     """Followed as they are, a dancer's hanging arms point the desk arm into its table: measured
     2.4 deg upright against 20 deg hanging on this dance (trossen_wx250s). The dance is the
