@@ -422,8 +422,8 @@ static dxl_err_t write_direct(dxl_dev_t *d, uint8_t ch, uint16_t addr, const uin
 static dxl_err_t indirect_runs(dxl_dev_t *d, uint8_t ch, uint16_t addr, const uint8_t *data, uint16_t len,
                                int apply)
 {
-    const uint8_t *to = d->ch[ch].ind + (addr - DXL_ADDR_INDIRECT_DATA);
-    uint16_t i, j;
+    const uint8_t *ind = d->ch[ch].ind; /* indexed from k only once the range is checked */
+    uint16_t i, j, k = (uint16_t)(addr - DXL_ADDR_INDIRECT_DATA);
     int pass;
     if (len == 0 || (uint32_t)addr + len > DXL_TABLE_END)
         return DXL_ERR_ACCESS;
@@ -431,12 +431,13 @@ static dxl_err_t indirect_runs(dxl_dev_t *d, uint8_t ch, uint16_t addr, const ui
         for (i = 0; i < len; i = j) {
             uint8_t hint = NFIELDS;
             dxl_err_t err;
-            if (to[i] >= DXL_ADDR_INDIRECT_ADDRESS)
+            uint8_t to = ind[k + i];
+            if (to >= DXL_ADDR_INDIRECT_ADDRESS)
                 return DXL_ERR_ACCESS; /* an entry that names nothing (its own byte) */
-            for (j = (uint16_t)(i + 1u); j < len && to[j] == (uint8_t)(to[j - 1u] + 1u); j++)
+            for (j = (uint16_t)(i + 1u); j < len && ind[k + j] == (uint8_t)(ind[k + j - 1u] + 1u); j++)
                 ;
-            err = pass ? write_direct(d, ch, to[i], data + i, (uint16_t)(j - i), &hint)
-                       : check_direct(d, ch, to[i], data + i, (uint16_t)(j - i), &hint);
+            err = pass ? write_direct(d, ch, to, data + i, (uint16_t)(j - i), &hint)
+                       : check_direct(d, ch, to, data + i, (uint16_t)(j - i), &hint);
             if (err != DXL_ERR_NONE)
                 return err;
         }

@@ -597,6 +597,11 @@ void test_dev_indirect_write_all_or_nothing(void)
         CHECK_EQ(dxl_table_get(&B.dev, 1, 116, NULL), 2600);
         CHECK_EQ(dxl_table_get(&B.dev, 1, 65, NULL), 1);
     }
+    /* Past the table's end: Access Error (the fuzz finding behind
+     * fuzz/regressions/indirect-beyond-table-fbb5870, where the indirect entries were indexed
+     * before the range was checked, needs clang's sanitizers to show: make fuzz-regressions) */
+    CHECK_EQ(dxl_table_write(&B.dev, 0, 264, prm, 1), DXL_ERR_ACCESS);
+    CHECK_EQ(dxl_table_check(&B.dev, 0, 239, prm, 2), DXL_ERR_ACCESS);
     /* A check alone (REG_WRITE) refuses the same bad run and stages nothing */
     prm[6] = 2;
     ask(1, DXL_INST_REG_WRITE, prm, 7);
