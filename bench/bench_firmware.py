@@ -27,6 +27,7 @@ Usage: ``python bench/bench_firmware.py [--iterations 1000] [--fuzz-seconds 20]`
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import statistics
 import subprocess
@@ -242,6 +243,7 @@ def main() -> None:
     )
     args = ap.parse_args()
 
+    load_start = os.getloadavg()[0]
     build()
     size = sizes()
     cycles = rdsim.run_cycles()
@@ -260,6 +262,7 @@ def main() -> None:
     worst = rdsim.worst_case_stack()
     spare = 2048 - size["ram_bytes"] - worst["bound"]
     fuzz = fuzz_record(args.fuzz_seconds)
+    load_end = os.getloadavg()[0]
 
     hz = statistics.median(r["hz"] for r in sdk_runs)
     fails = sum(r["failures"] for r in sdk_runs) + bus["failures"] + steady["failures"]
@@ -279,7 +282,10 @@ def main() -> None:
 RD-PWM12 firmware (`firmware/`, ATmega328P at 16 MHz, 12 channels), `make -C firmware all` with
 avr-gcc -Os -flto. Speeds are the real ELF in simavr 1.6 (`firmware/build/rdsim`), simulated
 time locked to wall time with the firmware sleeping when idle; simavr's UART sends 11 bits per
-byte, so wire times are 10 % longer than on a real wire.
+byte, so wire times are 10 % longer than on a real wire. Load average of the machine (1 min)
+when the run started and ended: {load_start:.1f} and {load_end:.1f} on its {os.cpu_count()} CPUs: above that
+count, simavr gets less than the core it needs for real time, which slows the wall-time rates and
+costs the SDK timeouts (lost packets); simulated-time latencies, cycles and sizes do not depend on it.
 
 | measure | goal | measured | |
 |---|---|---|---|
@@ -334,7 +340,7 @@ caught up by the packet's end.
         {"size": size, "cycles": cycles, "sdk_loops": sdk_runs, "sdk_steady": steady, "bus_loop": bus,
          "rx_overflows": overflows, "stack_peak_bytes": stack, "stack_worst_case": worst,
          "stack_spare_bytes": spare,
-         "ping_rdt0": lat0, "ping_rdt100": lat100, "pulses_idle": pul, "fuzz": fuzz, "goals_met": ok},
+         "load_average": [load_start, load_end], "ping_rdt0": lat0, "ping_rdt100": lat100, "pulses_idle": pul, "fuzz": fuzz, "goals_met": ok},
     )  # fmt: skip
     print(md)
 
