@@ -78,7 +78,7 @@ DEFAULT_OPTIONS: Final[dict[str, Any]] = {
     "limit_cost": 0.05,  # limit avoidance: a joint at its limit costs like a bone this many rad off
     "limit_band": 0.15,  # rad; limit avoidance acts this close to each limit (at most a quarter of the range)
     "branches": True,  # seed the IK from the best distinct branches and switch after a tracking loss
-    "image_angles": "auto",  # follow the bones' angles in the image (BoneAngleTask): auto (a single arm), on, off
+    "image_angles": "auto",  # follow the bones' angles in the image (BoneAngleTask): auto (a single upright arm), on, off
     "branch_plan": "auto",  # plan each chain's branch over the whole take (robodance.retarget.plan): auto (a single arm), on, off
     "branch_hold": 0.3,  # s; a tracking loss must last this long, and decisions are this far apart
     "head_weight": 0.5,  # weight of the head bone against the arm bones
@@ -201,7 +201,9 @@ def retarget_poses(poses: PoseSequence, robot: RobotConfig, *, source_file: str 
     # image (BoneAngleTask) and plans its branches over the take (robodance.retarget.plan).
     single_arm = robot_arm_side(set(rm.sites)) is not None
     plan = opts["branch_plan"] == "on" or (opts["branch_plan"] == "auto" and single_arm)
-    angles = opts["image_angles"] == "on" or (opts["image_angles"] == "auto" and single_arm)
+    # (The angle task is for an arm standing up: hung, a desk arm points into its table, and
+    # there the angles made it worse: SO-ARM100 52 deg median against 7.3 on the corpus take.)
+    angles = opts["image_angles"] == "on" or (opts["image_angles"] == "auto" and single_arm and flipped)
     if flipped:  # an arm standing on its base follows the dancer's arm turned upside down
         lifted = dataclasses.replace(lifted, directions=lifted.directions * np.array([1.0, 1.0, -1.0]))
     # With 3-D points the depth rows are data, not a weak prior.
