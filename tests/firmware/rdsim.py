@@ -52,12 +52,13 @@ def worst_case_stack() -> dict[str, Any]:
     """``make -C firmware stack`` (``tools/avr_stack.py``): the worst-case stack bound from the
     disassembly, its deepest path from main and the interrupts that can nest on it."""
     out = subprocess.run(
-        ["make", "-s", "-C", str(FIRMWARE), "stack", "STACK_ARGS=--json"],
+        ["make", "-s", "--no-print-directory", "-C", str(FIRMWARE), "stack", "STACK_ARGS=--json"],
         check=True,
         capture_output=True,
         text=True,
     ).stdout
-    res: dict[str, Any] = json.loads(out.strip().splitlines()[-1])
+    # (a make above this one, as in `make -C firmware test`, would otherwise add its directory lines)
+    res: dict[str, Any] = json.loads(next(ln for ln in out.splitlines() if ln.startswith("{")))
     return res
 
 
