@@ -1,6 +1,7 @@
 """Depth: how well the robot's 3-D bones follow the dancer's, by where the depth comes from.
 
     python bench/bench_depth.py [--quick] [--minutes 1]
+    python bench/bench_depth.py --breakdown [--robots robodancer] [--sample 4]
 
 For the shared Kinect takes (``../shared/data/bharatanatyam-kinect/``; skipped with a message when
 absent) and the procedural corpus (its 3-D truth is noise-free; its 2-D has detector noise), per
@@ -15,6 +16,14 @@ labels as written, ``--sides as-is``, as every figure before the anatomy check w
 
 Goals on the Kinect takes with their 3-D points: median 3-D arm-bone error ≤ 3°, p90 ≤ 10°, 2-D
 unchanged or better than the prior's.
+
+``--breakdown`` (section depth-breakdown) says where the error comes from, per bone-frame of the
+Kinect takes: what the retargeter asks for (the lifted directions), the IK's trajectory, and the
+servo tracker's (the choreography); and for each bone-frame more than 10° off in the end, the
+first stage that is: the asked direction; out of reach (the best static pose the IK finds from
+the atlas's distinct best cells, ignoring speed, is more than 10° off); the IK's path (branch or
+its speed limit); the tracker's speed and acceleration limits, its torque budget, or its
+clearance (the IK's trajectory run through the tracker with each added in turn).
 """
 
 from __future__ import annotations
@@ -165,6 +174,10 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--robots", default=",".join(ROBOTS), help="comma-separated robots (default both)")
     ap.add_argument("--input-only", action="store_true",
                     help="only what the retargeter asks for on the Kinect takes (no IK; section depth-input)")  # fmt: skip
+    ap.add_argument("--breakdown", action="store_true",
+                    help="where the 3-D error comes from, per bone-frame of the Kinect takes (section depth-breakdown)")  # fmt: skip
+    ap.add_argument("--sample", type=int, default=4,
+                    help="--breakdown: test the reach of every N-th frame with a bone > 10° off (default 4)")  # fmt: skip
     ap.add_argument("--lifter", action="store_true",
                     help="the learned lifter against the prior from 2-D only, no IK, and its speed (section depth-lifter)")  # fmt: skip
     args = ap.parse_args(argv)
@@ -172,6 +185,8 @@ def main(argv: list[str]) -> int:
         return _input_only()
     if args.lifter:
         return _lifter(args.quick)
+    if args.breakdown:
+        return _breakdown(args.robots.split(",")[0] if args.robots else ROBOTS[0], args.sample, args.quick)
 
     from robodance import progress
     from robodance.pose.corpus import synthesize
@@ -252,6 +267,225 @@ def _input_only() -> int:
                     for k, v in res.items())
     )  # fmt: skip
     path = write_section("depth-input", "Depth: what the retargeter asks for", md, res)
+    print(path.read_text())
+    return 0
+
+
+def _unit_bones(points: np.ndarray) -> np.ndarray:
+    """(T, 4, 3) unit arm-bone vectors of (T, 18, 3) points."""
+    from robodance.pose.skeleton import index_of
+
+    v = np.stack([points[:, index_of(c)] - points[:, index_of(p)] for p, c in ARM_ENDS.values()], axis=1)
+    return np.asarray(v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12))
+
+
+def _angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.asarray(np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0))))
+
+
+def _image_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    cross = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return np.asarray(np.degrees(np.abs(np.arctan2(cross, np.sum(a * b, axis=-1)))))
+
+
+#: Bone-frames more than this far off (degrees) are attributed to a stage by ``--breakdown``.
+OFF_DEG = 10.0
+STAGES = ("asked", "out of reach", "IK path", "tracker: speed, acceleration", "tracker: torque",
+          "tracker: clearance")  # fmt: skip
+
+
+def _stages(s: Any, cfg: Any, rm: Any, sample: int, **options: Any) -> dict[str, Any]:
+    """One take through the pipeline with its intermediate results kept, the per-bone-frame errors
+    of each stage, and the attribution of the bone-frames more than ``OFF_DEG`` off."""
+    import robodance.retarget.pipeline as pl
+    from robodance.pose.skeleton import index_of
+    from robodance.retarget import forward_keypoints
+    from robodance.retarget.branches import atlas_costs, build_atlases, distinct_best, find_chains
+    from robodance.retarget.lifting import body_plane, robot_frame_3d
+    from robodance.retarget.motion import ServoTracker
+
+    kept: dict[str, Any] = {}
+    real_lift, real_tracker, real_ik = pl.lift, pl.ServoTracker, pl.BoneIK
+
+    def lift(*a: Any, **k: Any) -> Any:
+        kept["lifted"] = real_lift(*a, **k)
+        return kept["lifted"]
+
+    class Tracker(real_tracker):  # type: ignore[misc, valid-type]
+        def run(self, target: np.ndarray) -> Any:
+            kept["ik"] = np.array(target, copy=True)
+            return super().run(target)
+
+    class IK(real_ik):  # type: ignore[misc, valid-type]
+        def __init__(self, *a: Any, **k: Any) -> None:
+            super().__init__(*a, **k)
+            kept["solver"] = self
+
+    pl.lift, pl.ServoTracker, pl.BoneIK = lift, Tracker, IK  # type: ignore[misc]
+    try:
+        chor = pl.retarget_poses(s, cfg, model=rm, verify=False, **options)
+    finally:
+        pl.lift, pl.ServoTracker, pl.BoneIK = real_lift, real_tracker, real_ik  # type: ignore[misc]
+    opts = pl.resolve_options(cfg, options)
+    truth = _unit_bones(robot_frame_3d(s))
+    ok = np.stack([(s.confidence[:, index_of(p)] >= 0.3) & (s.confidence[:, index_of(c)] >= 0.3)
+                   for p, c in ARM_ENDS.values()], axis=1)  # fmt: skip
+    lifted, q_ik = kept["lifted"], kept["ik"]
+
+    def robot_bones(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        back = forward_keypoints(cfg, q, s.fps, model=rm)
+        plane = body_plane(back)
+        img = np.stack([plane[:, index_of(c)] - plane[:, index_of(p)] for p, c in ARM_ENDS.values()], axis=1)
+        return _unit_bones(robot_frame_3d(back)), img
+
+    plane = body_plane(s)
+    dancer_img = np.stack(
+        [plane[:, index_of(c)] - plane[:, index_of(p)] for p, c in ARM_ENDS.values()], axis=1
+    )
+    asked = lifted.directions[:, :4]
+    e3 = {"asked": _angles(asked, truth)}
+    e2 = {"asked": _image_angles(dancer_img, asked[..., 1:])}
+    for name, q in (("IK", q_ik), ("choreography", chor.positions)):
+        b3, b2 = robot_bones(q)
+        e3[name], e2[name] = _angles(b3, truth), _image_angles(dancer_img, b2)
+
+    def tracked(torque: bool, collision: bool) -> np.ndarray:
+        tr = ServoTracker(rm, s.fps, speed_margin=float(opts["speed_margin"]),
+                          torque_margin=float(opts["torque_margin"]) if torque else 0.0,
+                          limit_margin=float(opts["limit_margin"]), collision=collision)  # fmt: skip
+        return _angles(robot_bones(tr.run(q_ik)[0])[0], truth)
+
+    speed_only, with_torque = tracked(False, False), tracked(True, False)
+    off = ok & (e3["choreography"] > OFF_DEG)
+    # Reach: on every `sample`-th frame with a bone off, the best static pose the IK finds from where
+    # it is and from the atlas's distinct best cells (as for a first frame: no speed limit).
+    ik = kept["solver"]
+    chains = find_chains(rm, ik.bones)
+    ik_chains = build_atlases(rm, ik.bones, chains, ik.row_weights, ik.prior_model)
+    lengths = np.array([b.length for b in ik.bones])
+    idx = [b.index for b in ik.bones]
+    frames = np.flatnonzero(off.any(axis=1))[::sample]
+    reach = np.full(off.shape, np.nan)
+    for t in frames:
+        u, act = lifted.directions[t], lifted.active
+        targets = u[idx] * lengths[:, None] * ik.row_weights
+        tries = [q_ik[t].copy()]
+        picks = [distinct_best(atlas_costs(a, targets[None, list(a.chain.bones)], act[idx][list(a.chain.bones)])[0],
+                               a.samples, 3) for a in ik_chains]  # fmt: skip
+        for r in range(3):
+            start = q_ik[t].copy()
+            for a, p in zip(ik_chains, picks, strict=True):
+                if r < len(p):
+                    start[a.chain.joints] = a.samples[p[r]]
+            if ik.clear(start):
+                ik.reset(start)
+                tries.append(ik.step(u, act, 1.0 / s.fps, int(opts["first_iterations"]), first=True))
+        costs = np.array([ik.chain_costs(q, u, act, chains) for q in tries])
+        best = tries[0].copy()
+        for ci, a in enumerate(ik_chains):
+            best[a.chain.joints] = tries[int(np.argmin(costs[:, ci]))][a.chain.joints]
+        reach[t] = _angles(robot_bones(best[None])[0][0], truth[t])
+    counts = dict.fromkeys(STAGES, 0)
+    judged = off & np.isin(np.arange(off.shape[0]), frames)[:, None]
+    for t, b in zip(*np.nonzero(judged), strict=True):
+        if e3["asked"][t, b] > OFF_DEG:
+            counts["asked"] += 1
+        elif reach[t, b] > OFF_DEG:
+            counts["out of reach"] += 1
+        elif e3["IK"][t, b] > OFF_DEG:
+            counts["IK path"] += 1
+        elif speed_only[t, b] > OFF_DEG:
+            counts["tracker: speed, acceleration"] += 1
+        elif with_torque[t, b] > OFF_DEG:
+            counts["tracker: torque"] += 1
+        else:
+            counts["tracker: clearance"] += 1
+    # weights for the figures on the frames the robot could reach: every bone-frame not off counts
+    # once, a judged one found reachable (and asked right) `sample` times, the others not at all
+    weight = np.where(off, 0.0, 1.0)
+    weight[judged & ~(reach > OFF_DEG) & ~(e3["asked"] > OFF_DEG)] = float(sample)
+    return {"ok": ok, "e3": e3, "e2": e2, "counts": counts, "weight": weight,
+            "switches": chor.source.get("branches", {}).get("switches", 0)}  # fmt: skip
+
+
+def _weighted_percentile(x: np.ndarray, w: np.ndarray, q: float) -> float:
+    order = np.argsort(x)
+    c = np.cumsum(w[order])
+    return float(x[order][min(int(np.searchsorted(c, q / 100.0 * c[-1])), x.size - 1)])
+
+
+def _breakdown(robot: str, sample: int, quick: bool) -> int:
+    from robodance import progress
+    from robodance.pose.loaders import load_sequences
+    from robodance.retarget import load_model
+    from robodance.robot.config import load_robot
+
+    progress.set_enabled(False)
+    kinect_dir = SHARED_DATA / "bvh"
+    if not kinect_dir.is_dir():
+        print(f"bench_depth: {kinect_dir} not found; nothing to measure", file=sys.stderr)
+        return 0
+    files = sorted(kinect_dir.glob("*.bvh"))[: 3 if quick else None]
+    seqs = [s for f in files for s in load_sequences(f)]
+    cfg = load_robot(robot)
+    rm = load_model(cfg)
+    variants = {"switch where the loss begins (before)": {"branch_travel": False},
+                "switch where the travel costs least (default)": {}}  # fmt: skip
+    data: dict[str, Any] = {"robot": robot, "frames": sum(x.num_frames for x in seqs), "sample": sample}
+    md = [f"Where the arm-bone error comes from, per bone-frame of the {len(seqs)} Kinect takes "
+          f"({data['frames']:,} frames), {robot}, depth from the 3-D points. Each cell: median / p90, "
+          f"share of bone-frames more than {OFF_DEG:g}° off.\n\n"
+          "| branch switches | stage | 3-D | 2-D (front view) |\n|---|---|---|---|"]  # fmt: skip
+    attribution = []
+    for label, opts in variants.items():
+        parts = [_stages(x, cfg, rm, sample, **opts) for x in seqs]
+        ok = np.concatenate([p["ok"] for p in parts])
+        res: dict[str, Any] = {}
+        for stage in ("asked", "IK", "choreography"):
+            a3 = np.concatenate([p["e3"][stage] for p in parts])[ok]
+            a2 = np.concatenate([p["e2"][stage] for p in parts])[ok]
+            res[stage] = {"3d": [float(np.median(a3)), float(np.percentile(a3, 90)), float((a3 > OFF_DEG).mean())],
+                          "2d": [float(np.median(a2)), float(np.percentile(a2, 90)), float((a2 > OFF_DEG).mean())]}  # fmt: skip
+            name = {"asked": "asked for (lifted directions)", "IK": "the IK's trajectory",
+                    "choreography": "the servo tracker's (the dance)"}[stage]  # fmt: skip
+            c3, c2 = res[stage]["3d"], res[stage]["2d"]
+            md.append(f"| {label} | {name} | {c3[0]:.2f}° / {c3[1]:.1f}°, {100 * c3[2]:.1f} % | "
+                      f"{c2[0]:.2f}° / {c2[1]:.1f}°, {100 * c2[2]:.1f} % |")  # fmt: skip
+        counts = {k: sum(p["counts"][k] for p in parts) for k in STAGES}
+        fin = np.concatenate([p["e3"]["choreography"] for p in parts])[ok]
+        fin2 = np.concatenate([p["e2"]["choreography"] for p in parts])[ok]
+        w = np.concatenate([p["weight"] for p in parts])[ok]
+        res["counts"] = counts
+        res["reachable"] = {"share": float(w.sum() / w.size),
+                            "3d": [_weighted_percentile(fin, w, 50), _weighted_percentile(fin, w, 90)],
+                            "2d": [_weighted_percentile(fin2, w, 50), _weighted_percentile(fin2, w, 90)]}  # fmt: skip
+        res["switches"] = sum(p["switches"] for p in parts)
+        data[label] = res
+        n = int(ok.sum())
+        attribution.append(f"| {label} | " + " | ".join(f"{100 * sample * counts[k] / n:.1f} %" for k in STAGES)
+                           + f" | {100 * (fin > OFF_DEG).mean():.1f} % |")  # fmt: skip
+    md.append(
+        f"\nThe bone-frames more than {OFF_DEG:g}° off in 3-D in the end, by the first stage that is (share of all "
+        f"bone-frames; every {sample}th frame with a bone off judged; \"out of reach\": the best static pose the IK "
+        "finds from the atlas's distinct best cells, ignoring speed, is off too; \"IK path\": reachable, but the "
+        "IK's trajectory is off (its branch, or its speed limit); tracker: the IK's trajectory is within, the tracker "
+        "leaves it for the servos' speed and acceleration limits, the torque budget, or the clearance):\n\n"
+        "| branch switches | " + " | ".join(STAGES) + " | all |\n|---|" + "---|" * (len(STAGES) + 1) + "\n"
+        + "\n".join(attribution)
+    )  # fmt: skip
+    rows = []
+    for label in variants:
+        r = data[label]["reachable"]
+        rows.append(f"| {label} | {100 * r['share']:.1f} % | {r['3d'][0]:.2f}° / {r['3d'][1]:.1f}° | "
+                    f"{r['2d'][0]:.2f}° / {r['2d'][1]:.1f}° |")  # fmt: skip
+    md.append(
+        "\nOn the bone-frames the robot can reach and the retargeter asks right for (leaving out those the "
+        "breakdown puts on the asked direction or out of reach):\n\n"
+        "| branch switches | share of bone-frames | 3-D median / p90 | 2-D median / p90 |\n|---|---|---|---|\n"
+        + "\n".join(rows)
+        + "\n\n`python bench/bench_depth.py --breakdown` reproduces it."
+    )  # fmt: skip
+    path = write_section("depth-breakdown", "Depth: where the 3-D error comes from", "\n".join(md), data)
     print(path.read_text())
     return 0
 

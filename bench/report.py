@@ -15,6 +15,7 @@ ORDER = (
     "generate",
     "retarget",
     "depth",
+    "depth-breakdown",
     "depth-input",
     "depth-lifter",
     "feasibility",

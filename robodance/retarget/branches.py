@@ -25,7 +25,10 @@ prior) is one small matrix product, so the atlas knows the best pose of every br
   distinct cells are refined and the IK switches to the best of them if that beats where it is by
   the same margin (hysteresis both ways: a branch is left only for a clearly better one, and not
   again within ``hold`` s). The switch is a jump in the IK's trajectory; the servo tracker that
-  follows turns it into a motion within speed, acceleration, torque and clearance.
+  follows turns it into a motion within speed, acceleration, torque and clearance. That motion
+  takes the servos 0.4-2 s, during which the arm points nowhere near the dancer's; offline, the
+  switch is moved back, up to :data:`LOOKBACK`, to where the new branch (followed backwards by
+  the IK) is nearest the old one and the travel costs least (:meth:`BranchSelector.where_to_switch`).
 
 Mirror consistency: when the robot is mirror-symmetric (:func:`~robodance.retarget.symmetry.mirror_map`),
 a chain's partner gets the mirror image of its grid, cell for cell, so that a mirrored dancer
@@ -36,6 +39,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 import weakref
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Final
@@ -52,7 +56,18 @@ from robodance.robot.model import RobotModel
 if TYPE_CHECKING:
     from robodance.retarget.ik import BoneIK, RobotBone
 
-__all__ = ["DISTINCT", "MAX_SAMPLES", "Atlas", "BranchSelector", "Chain", "SelectorStats", "find_chains"]
+__all__ = [
+    "DISTINCT",
+    "LOOKBACK",
+    "MAX_SAMPLES",
+    "TRANSIT_COST",
+    "Atlas",
+    "BranchSelector",
+    "Chain",
+    "SelectorStats",
+    "find_chains",
+    "travel_time",
+]
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +82,17 @@ CANDIDATES: Final[int] = 3
 LOSS_DEPTH = False
 #: Frames per chunk of the batched atlas costs.
 _CHUNK: Final[int] = 64
+#: How much longer than speed and acceleration alone allow a change of branch takes the servos
+#: (the torque budget slows them: measured on the Kinect takes, 1.0-2.1 times, median 1.3).
+TRANSIT_SLOWDOWN: Final[float] = 1.3
+#: How far back from a tracking loss a change of branch may be moved, s. (3 s gained a little
+#: more on the Kinect takes, but moved a change on the WX250s 2.9 s back into a pose where the
+#: servo tracker's torque budget falls short, 3 frames over the shoulder's limit.)
+LOOKBACK: Final[float] = 1.5
+#: The cost of one frame of a change of branch, per bone, in units of the cost of that bone 1 rad
+#: off the dancer's: while the servos carry an arm from one branch to the other it points nowhere
+#: near the dancer's (measured on the Kinect takes: 50-180° off), about ``|u_a − u_b|² = 2``.
+TRANSIT_COST: Final[float] = 2.0
 
 
 @dataclass(frozen=True)
@@ -299,6 +325,16 @@ def distinct_best(costs: F64, samples: F64, count: int, *, exclude: F64 | None =
     return picked
 
 
+def travel_time(delta: F64, speed: F64, accel: F64) -> F64:
+    """(n,) s: the shortest time to move each joint by ``delta`` (rad) from rest to rest with
+    speed and acceleration limits ``speed`` (rad/s) and ``accel`` (rad/s²): accelerate, cruise,
+    brake (``d/v + v/a``), or, when the speed limit is never reached (``d < v²/a``),
+    accelerate and brake (``2·sqrt(d/a)``)."""
+    d = np.abs(np.asarray(delta, dtype=np.float64))
+    v, a = np.asarray(speed, dtype=np.float64), np.asarray(accel, dtype=np.float64)
+    return np.asarray(np.where(d > v * v / a, d / v + v / a, 2.0 * np.sqrt(d / a)), dtype=np.float64)
+
+
 @dataclass
 class SelectorStats:
     """What :class:`BranchSelector` did (for logs and the bench).
@@ -307,13 +343,15 @@ class SelectorStats:
         seeds: Chains whose first-frame pose came from an atlas seed rather than from home.
         checks: Decisions taken after a tracking loss (each refines up to :data:`CANDIDATES`).
         switches: Decisions that moved a chain to another branch.
-        switch_frames: The frames of the switches.
+        switch_frames: The frames of the switches (where the servos start to change branch).
+        moved_back: Switches moved before the tracking loss (:meth:`BranchSelector.where_to_switch`).
     """
 
     seeds: int = 0
     checks: int = 0
     switches: int = 0
     switch_frames: list[int] = field(default_factory=list)
+    moved_back: int = 0
 
 
 class BranchSelector:
@@ -333,12 +371,23 @@ class BranchSelector:
             (:func:`~robodance.retarget.plan.chain_plan`) and keep its IK on the plan's branch,
             instead of switching after a tracking loss.
         speed_margin: Fraction of each joint's ``max_speed`` the plan may use.
+        travel: Offline only: a change of branch after a tracking loss starts where the servos'
+            travel to the new branch costs least, up to :data:`LOOKBACK` before the loss
+            (:meth:`where_to_switch`); the IK takes ``iterations`` steps per frame there, and the
+            servos have ``speed`` and ``accel`` (J,) (rad/s, rad/s²; default the config's limits).
     """
 
     def __init__(self, ik: BoneIK, directions: F64, active: Bool, fps: float, *, ratio: float,
                  margin: float, hold: float, chains: list[Chain] | None = None, plan: bool = False,
-                 speed_margin: float = 1.0) -> None:  # fmt: skip
+                 speed_margin: float = 1.0, travel: bool = False, iterations: int = 2,
+                 speed: F64 | None = None, accel: F64 | None = None) -> None:  # fmt: skip
         self.ik = ik
+        self.travel = travel
+        self.fps = fps
+        self.iterations = iterations
+        cfg = ik.rm.config
+        self.speed = np.asarray(cfg.max_speed if speed is None else speed, dtype=np.float64)
+        self.accel = np.asarray(cfg.max_accel if accel is None else accel, dtype=np.float64)
         self.ratio = ratio
         self.hold_frames = max(1, round(hold * fps))
         self.stats = SelectorStats()
@@ -501,9 +550,11 @@ class BranchSelector:
             if found is None:
                 continue
             history[t0, joints] = found[1][joints]
+            at = self.where_to_switch(a.chain, t0, history, dt) if self.travel else t0
             resume = t0 if resume is None else min(resume, t0)
             self.stats.switches += 1
-            self.stats.switch_frames.append(t0)
+            self.stats.moved_back += at < t0
+            self.stats.switch_frames.append(at)
             log.debug("frame %d: chain %s changes branch (image cost %.3g before)", t0, joints.tolist(),
                       self.cost_history[t0, ci])  # fmt: skip
         if resume is None:
@@ -513,3 +564,49 @@ class BranchSelector:
         self._lost = [0] * len(self.chains)
         self.ik.reset(history[resume])
         return resume
+
+    def transit_frames(self, joints: I64, delta: F64) -> int:
+        """Frames the servos need to move ``joints`` by ``delta`` (rad): the slowest joint's
+        :func:`travel_time`, times :data:`TRANSIT_SLOWDOWN`, at least one frame."""
+        seconds = travel_time(delta, self.speed[joints], self.accel[joints])
+        return max(1, math.ceil(TRANSIT_SLOWDOWN * float(seconds.max(initial=0.0)) * self.fps))
+
+    def where_to_switch(self, chain: Chain, t0: int, history: F64, dt: float) -> int:
+        """Move the change of ``chain``'s branch from ``t0`` to an earlier frame where the new
+        branch is nearer the old one, when that is cheaper; rewrites ``history`` (the new branch
+        from there to ``t0``) and returns the frame of the change.
+
+        The servos cannot jump: while they carry the arm from one branch to the other it points
+        nowhere near the dancer, for as long as the travel takes (:meth:`transit_frames`).
+        Offline, the change can happen anywhere before the loss: the new branch is followed
+        backwards from ``t0`` by the IK, and the change goes to the frame ``s`` that minimises
+        the travel's cost (``TRANSIT_COST`` bones-1-rad-off per frame of travel) plus what the
+        new branch costs more than the old one over ``s..t0``. Where the branches meet (a
+        straight arm, where the humeral twist is free) that is a change of branch the dancer
+        does not see.
+        """
+        u, active, joints = self.directions, self.active_all, chain.joints
+        first = max(1, t0 - round(LOOKBACK * self.fps))
+        if first >= t0:
+            return t0
+        unit = sum((self.ik.bones[k].weight * self.ik.bones[k].length) ** 2 for k in chain.bones)
+        travel = TRANSIT_COST * unit
+        best = t0
+        best_cost = travel * self.transit_frames(joints, history[t0, joints] - history[t0 - 1, joints])
+        back = {t0: history[t0].copy()}
+        self.ik.reset(history[t0])
+        extra = 0.0  # what the new branch costs more than the old one over f..t0
+        for f in range(t0 - 1, first - 1, -1):
+            q = history[f].copy()
+            q[joints] = self.ik.step(u[f], active, dt, self.iterations)[joints]
+            back[f] = q
+            extra += max(0.0, float(self.ik.chain_costs(q, u[f], active, [chain])[0]
+                                    - self.ik.chain_costs(history[f], u[f], active, [chain])[0]))  # fmt: skip
+            if extra >= best_cost:
+                break  # further back only costs more
+            c = extra + travel * self.transit_frames(joints, q[joints] - history[f - 1, joints])
+            if c < best_cost:
+                best, best_cost = f, c
+        for f in range(best, t0):
+            history[f, joints] = back[f][joints]
+        return best

@@ -81,6 +81,7 @@ DEFAULT_OPTIONS: Final[dict[str, Any]] = {
     "image_angles": "auto",  # follow the bones' angles in the image (BoneAngleTask): auto (a single upright arm), on, off
     "branch_plan": "auto",  # plan each chain's branch over the whole take (robodance.retarget.plan): auto (a single arm), on, off
     "branch_hold": 0.3,  # s; a tracking loss must last this long, and decisions are this far apart
+    "branch_travel": True,  # offline: start a change of branch where the servos' travel costs least
     "head_weight": 0.5,  # weight of the head bone against the arm bones
     "iterations": 2,  # IK iterations per frame
     "first_iterations": 60,  # IK iterations for the first frame (from home, no speed limit)
@@ -223,7 +224,10 @@ def retarget_poses(poses: PoseSequence, robot: RobotConfig, *, source_file: str 
     if opts["branches"] and bones and t_count:
         selector = BranchSelector(ik, lifted.directions, lifted.active, poses.fps, ratio=BRANCH_RATIO,
                                   margin=BRANCH_MARGIN, hold=opts["branch_hold"], chains=chains,
-                                  plan=plan, speed_margin=float(opts["speed_margin"]))  # fmt: skip
+                                  plan=plan, speed_margin=float(opts["speed_margin"]),
+                                  travel=bool(opts["branch_travel"]), iterations=int(opts["iterations"]),
+                                  speed=float(opts["speed_margin"]) * robot.max_speed,
+                                  accel=float(opts["speed_margin"]) * robot.max_accel)  # fmt: skip
     q = np.empty((t_count, robot.num_joints))
     u, active = lifted.directions, lifted.active
     bar = progress(range(t_count), total=t_count, desc=f"retarget {robot.name}", unit="frame")
@@ -288,7 +292,7 @@ def retarget_poses(poses: PoseSequence, robot: RobotConfig, *, source_file: str 
     if selector is not None:
         st = selector.stats
         source["branches"] = {"seeded_chains": st.seeds, "checks": st.checks, "switches": st.switches,
-                              "switch_frames": list(st.switch_frames)}  # fmt: skip
+                              "moved_back": st.moved_back, "switch_frames": list(st.switch_frames)}  # fmt: skip
     if isinstance(poses.metadata.get("source"), str | dict):
         source["poses_source"] = poses.metadata["source"]
     return dataclasses.replace(chor, source=source)

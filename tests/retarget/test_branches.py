@@ -18,12 +18,20 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from robodance.pose.corpus import synthesize
 from robodance.pose.sequence import load_poses
 from robodance.retarget import forward_keypoints, load_model, retarget_poses
-from robodance.retarget.branches import DISTINCT, atlas_costs, build_atlases, distinct_best, find_chains
+from robodance.retarget.branches import (
+    DISTINCT,
+    atlas_costs,
+    build_atlases,
+    distinct_best,
+    find_chains,
+    travel_time,
+)
 from robodance.retarget.ik import BoneIK, robot_bones
 from robodance.retarget.lifting import BONES
-from robodance.retarget.metrics import bone_angle_errors, limit_proximity, mirror_errors
+from robodance.retarget.metrics import bone_angle_errors, bone_angle_errors_3d, limit_proximity, mirror_errors
 from robodance.retarget.posture import Prior, neutral_posture
 from robodance.retarget.symmetry import mirror_map, mirror_poses, symmetrize_poses
 from robodance.robot.config import load_robot
@@ -221,6 +229,49 @@ def test_demo_tracking_loss_switches_branch(demo: object) -> None:
     assert held.source["branches"]["switches"] == 0
     yaw = cfg.index("r_shoulder_yaw")
     assert limit_proximity(held.positions, cfg.lower, cfg.upper, 0.05)[yaw] > 2 * prox[yaw]
+
+
+@given(st.floats(0.0, 6.0), st.floats(0.5, 8.0), st.floats(5.0, 80.0))
+def test_travel_time_is_the_bang_bang_profile(d: float, v: float, a: float) -> None:
+    """Rest to rest within speed and acceleration limits: the time it gives covers ``d`` (the
+    area under its speed profile) and no faster profile does (``d/v`` at full speed, and the
+    triangle ``2·sqrt(d/a)`` at full acceleration, are both lower bounds)."""
+    t = float(travel_time(np.array([d]), np.array([v]), np.array([a]))[0])
+    assert t >= d / v - 1e-12 and t >= 2.0 * np.sqrt(d / a) - 1e-12
+    peak = min(v, a * t / 2.0)  # the profile's top speed: accelerate for peak/a, cruise, brake
+    assert peak * (t - peak / a) == pytest.approx(d, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_branch_changes_start_where_the_travel_costs_least(robot: str) -> None:
+    """10 s of corpus: the IK changes branch several times. The servos take up to seconds to carry
+    an arm from one branch to the other, pointing nowhere near the dancer meanwhile; started
+    earlier, where the new branch is nearest the old one, the changes cost less: the dance
+    follows the dancer at least as well (image and 3-D) and stays feasible."""
+    cfg = load_robot(robot)
+    rm = load_model(cfg)
+    poses = synthesize(0.4, 0)[0].slice(0, 300)  # its first 10 s
+    arms = ("r_upper_arm", "r_forearm", "l_upper_arm", "l_forearm")
+
+    def errors(chor: Any) -> tuple[np.ndarray, np.ndarray]:
+        back = forward_keypoints(cfg, chor.positions, poses.fps, model=rm)
+        e2 = bone_angle_errors(poses, back)
+        e3 = bone_angle_errors_3d(poses, back)
+        return np.concatenate([e2[k] for k in arms]), np.concatenate([e3[k] for k in arms])
+
+    at_loss = retarget_poses(poses, cfg, model=rm, branch_travel=False)
+    moved = retarget_poses(poses, cfg, model=rm)
+    br, old = moved.source["branches"], at_loss.source["branches"]
+    assert old["switches"] >= 1 and old["moved_back"] == 0
+    assert br["moved_back"] >= 1 and br["moved_back"] <= br["switches"]
+    # a switch is recorded where it starts: before the loss frame the old selector used
+    assert min(br["switch_frames"]) < max(old["switch_frames"])
+    (a2, a3), (b2, b3) = errors(at_loss), errors(moved)
+    for a, b in ((a2, b2), (a3, b3)):
+        assert np.median(b) <= np.median(a) + 0.05
+        assert np.percentile(b, 90) <= np.percentile(a, 90) + 0.1
+    assert np.percentile(b2, 90) + np.percentile(b3, 90) < np.percentile(a2, 90) + np.percentile(a3, 90)
+    assert check_feasibility(moved, cfg).ok
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
