@@ -244,13 +244,13 @@ def test_travel_time_is_the_bang_bang_profile(d: float, v: float, a: float) -> N
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_branch_changes_start_where_the_travel_costs_least(robot: str) -> None:
-    """10 s of corpus: the IK changes branch several times. The servos take up to seconds to carry
+    """12 s of corpus: the IK changes branch twice. The servos take up to seconds to carry
     an arm from one branch to the other, pointing nowhere near the dancer meanwhile; started
     earlier, where the new branch is nearest the old one, the changes cost less: the dance
     follows the dancer at least as well (image and 3-D) and stays feasible."""
     cfg = load_robot(robot)
     rm = load_model(cfg)
-    poses = synthesize(0.4, 0)[0].slice(0, 300)  # its first 10 s
+    poses = synthesize(1.0, 0)[0].slice(1150, 1500)  # 11.7 s with two changes of branch on each robot
     arms = ("r_upper_arm", "r_forearm", "l_upper_arm", "l_forearm")
 
     def errors(chor: Any) -> tuple[np.ndarray, np.ndarray]:
