@@ -321,7 +321,8 @@ def pair_distances(
         if g1 in support or g2 in support:
             if out[k] >= distmax:
                 # Beyond distmax by more than the sag can bring it: its sagged distance is too.
-                far = distmax + float(max(_sag_of(m).reach[g1], _sag_of(m).reach[g2]))
+                reach = _sag_of(m).reach
+                far = distmax + float(max(reach[g1], reach[g2]))
                 if mujoco.mj_geomDistance(m, d, g1, g2, far, buf) >= far:
                     continue
             low = sagged(m, d) if low is None else low
